@@ -1,0 +1,3 @@
+//! Grasp geometry and problem files for fop.
+
+pub mod format;

@@ -1,0 +1,135 @@
+//! Contact frames and the internal (scaled, rotated) coordinates the solver works in.
+//!
+//! Internally the equilibrium rows are transformed by a fixed 6×6 matrix T: the torque origin
+//! moves to the contacts' centroid c, torque rows are divided by the grasp's length scale L,
+//! and the rows are rotated onto the eigenvectors of AAᵀ, so that AAᵀ is diagonal and any
+//! null directions (two-point grasps, collinear contacts) are explicit zero rows. Forces are
+//! divided by a force scale S. None of this changes the problem: v_user = Tᵀ v_internal.
+
+use nalgebra::{Matrix3, Matrix6, SMatrix, SymmetricEigen, Vector3, Vector6};
+
+use crate::problem::{Contact, Field, SetupError};
+
+/// Relative singular value below which a direction of AAᵀ counts as a null direction.
+pub(crate) const RANK_TOL: f64 = 1e-7;
+
+/// The contact's rotation R = [x, y = n × x, n] (columns) from normal and optional tangent.
+pub(crate) fn contact_rotation(i: usize, c: &Contact) -> Result<Matrix3<f64>, SetupError> {
+    let n = Vector3::from(c.normal);
+    let n = n / n.norm();
+    let x = match c.tangent {
+        Some(t) => {
+            let t = Vector3::from(t);
+            let tn = t.norm();
+            let proj = t - n * n.dot(&t);
+            let pn = proj.norm();
+            if tn == 0.0 || pn <= 1e-9 * tn {
+                return Err(SetupError::contact(
+                    i,
+                    Field::Tangent,
+                    "must not be zero or parallel to the normal",
+                ));
+            }
+            proj / pn
+        }
+        None => {
+            // Deterministic: the coordinate axis least aligned with n, made orthogonal.
+            let k = (0..3)
+                .min_by(|&a, &b| n[a].abs().total_cmp(&n[b].abs()))
+                .unwrap_or(0);
+            let mut e = Vector3::zeros();
+            e[k] = 1.0;
+            let proj = e - n * n.dot(&e);
+            proj / proj.norm()
+        }
+    };
+    let y = n.cross(&x);
+    Ok(Matrix3::from_columns(&[x, y, n]))
+}
+
+/// Skew-symmetric [p]× with [p]× v = p × v.
+pub(crate) fn skew(p: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -p[2], p[1], p[2], 0.0, -p[0], -p[1], p[0], 0.0)
+}
+
+/// User-frame contact matrix columns: [R; [p]×R] and, for soft contacts, (0; n̂).
+pub(crate) fn contact_matrix<const D: usize>(
+    r: &Matrix3<f64>,
+    p: &Vector3<f64>,
+) -> SMatrix<f64, 6, D> {
+    let mut a = SMatrix::<f64, 6, D>::zeros();
+    let pr = skew(p) * r;
+    for j in 0..3 {
+        for i in 0..3 {
+            a[(i, j)] = r[(i, j)];
+            a[(i + 3, j)] = pr[(i, j)];
+        }
+    }
+    if D == 4 {
+        for i in 0..3 {
+            a[(i + 3, 3)] = r[(i, 2)];
+        }
+    }
+    a
+}
+
+/// The internal coordinates of one grasp geometry.
+#[derive(Clone, Debug)]
+pub(crate) struct Frame {
+    /// Row transform: internal rows = T · user rows.
+    pub t: Matrix6<f64>,
+    /// Eigenvalues of the internal AAᵀ (diagonal), zero on null directions.
+    pub lambda: Vector6<f64>,
+    /// 1 on null directions, 0 elsewhere (added to the reduced Newton matrix).
+    pub null_mask: Vector6<f64>,
+    /// Number of independent equilibrium rows.
+    pub rank: usize,
+}
+
+impl Frame {
+    /// Builds T from the contacts' centroid `c`, RMS distance from it `l2_mean` (squared) and
+    /// the user-frame Gram matrix Σ A_i A_iᵀ.
+    pub fn new(c: &Vector3<f64>, l2_mean: f64, gram_user: &Matrix6<f64>) -> Self {
+        let scale = 1.0 + c.norm();
+        let l = if l2_mean.sqrt() > 1e-12 * scale {
+            l2_mean.sqrt()
+        } else {
+            1.0
+        };
+        // Shift torque origin to c, then divide torque rows by L.
+        let mut pre = Matrix6::<f64>::identity();
+        let sc = skew(c);
+        for i in 0..3 {
+            for j in 0..3 {
+                pre[(i + 3, j)] = -sc[(i, j)] / l;
+            }
+            pre[(i + 3, i + 3)] = 1.0 / l;
+        }
+        let gram = pre * gram_user * pre.transpose();
+        let gram = (gram + gram.transpose()) * 0.5;
+        let eig = SymmetricEigen::new(gram);
+        let mut order = [0usize, 1, 2, 3, 4, 5];
+        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+        let top = eig.eigenvalues[order[0]].max(0.0);
+        let mut u = Matrix6::<f64>::zeros();
+        let mut lambda = Vector6::zeros();
+        let mut null_mask = Vector6::zeros();
+        let mut rank = 0;
+        for (k, &o) in order.iter().enumerate() {
+            u.set_column(k, &eig.eigenvectors.column(o));
+            let ev = eig.eigenvalues[o];
+            if top > 0.0 && ev > RANK_TOL * RANK_TOL * top {
+                lambda[k] = ev;
+                rank += 1;
+            } else {
+                null_mask[k] = 1.0;
+            }
+        }
+        Self {
+            t: u.transpose() * pre,
+            lambda,
+            null_mask,
+            rank,
+        }
+    }
+}

@@ -1,0 +1,613 @@
+//! The contacts of one model, their iterates, and the per-contact half of the O(M) Newton step.
+//!
+//! A problem holds one group per contact model (point, soft), each monomorphised over its
+//! dimension D, so a problem of point contacts only runs the 3×3 loop and nothing else. All
+//! storage is sized at setup; nothing here allocates after [`Group::push`].
+
+use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
+
+use crate::model::{ContactModel, NORMAL};
+use crate::objective::{Bounds, Mode};
+
+/// Per-contact Newton scratch: the Cholesky factor L of the (reduced) block Hessian and the
+/// products L⁻¹A_iᵀ, L⁻¹q_i, L⁻¹r_i the 6×6 system is built from (§V).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Scratch<const D: usize> {
+    pub l: SMatrix<f64, D, D>,
+    pub x: SMatrix<f64, D, 6>,
+    pub z: SVector<f64, D>,
+    pub rho: SVector<f64, D>,
+    pub df: SVector<f64, D>,
+    pub du: f64,
+    pub hfu: SVector<f64, D>,
+    pub huu: f64,
+    pub ru: f64,
+    /// Gradient of t·c + φ with respect to f_i (for the line search slope).
+    pub g: SVector<f64, D>,
+}
+
+impl<const D: usize> Default for Scratch<D> {
+    fn default() -> Self {
+        Self {
+            l: SMatrix::zeros(),
+            x: SMatrix::zeros(),
+            z: SVector::zeros(),
+            rho: SVector::zeros(),
+            df: SVector::zeros(),
+            du: 0.0,
+            hfu: SVector::zeros(),
+            huu: 1.0,
+            ru: 0.0,
+            g: SVector::zeros(),
+        }
+    }
+}
+
+/// Sums over contacts that the reduced 7×7 system and the residual need.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Reduced {
+    pub s22: Matrix6<f64>,
+    pub s21: Vector6<f64>,
+    pub xtrho: Vector6<f64>,
+    pub ztz: f64,
+    pub ztrho: f64,
+    pub gs: f64,
+    pub hss: f64,
+    pub af: Vector6<f64>,
+    pub res2: f64,
+    /// Σ of the blocks' t·c + φ.
+    pub value: f64,
+}
+
+impl Reduced {
+    pub fn zero() -> Self {
+        Self {
+            s22: Matrix6::zeros(),
+            s21: Vector6::zeros(),
+            xtrho: Vector6::zeros(),
+            ztz: 0.0,
+            ztrho: 0.0,
+            gs: 0.0,
+            hss: 0.0,
+            af: Vector6::zeros(),
+            res2: 0.0,
+            value: 0.0,
+        }
+    }
+}
+
+/// Sums over contacts a residual evaluation needs.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Residual {
+    pub gs: f64,
+    pub af: Vector6<f64>,
+    pub res2: f64,
+}
+
+impl Residual {
+    pub fn zero() -> Self {
+        Self {
+            gs: 0.0,
+            af: Vector6::zeros(),
+            res2: 0.0,
+        }
+    }
+}
+
+/// Per-contact dual quantities at a dual point (v, α, β), summed.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct DualParts {
+    /// Σ (β_i min_i − α_i max_i).
+    pub bound_term: f64,
+    /// Σ dist(y_i', K_i*).
+    pub sum_dist: f64,
+    /// max dist(y_i', K_i*).
+    pub max_dist: f64,
+    /// Σ dist(y_i', K_i*)².
+    pub sum_dist2: f64,
+    /// Σ λ_min(y_i') (normal shift into K*).
+    pub sum_shift: f64,
+    /// Σ ‖y_i'‖.
+    pub sum_norm: f64,
+    /// Σ (α_i + β_i + y'_z,i): phase I dual terms.
+    pub phase1_terms: f64,
+}
+
+/// Objective values of the current forces.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Values {
+    pub max_norm: f64,
+    pub sum_norm: f64,
+    pub sum_sq: f64,
+    pub max_fz: f64,
+}
+
+/// Lower-triangular Cholesky factor of a small SPD matrix, or None if it is not SPD.
+#[inline(always)]
+fn cholesky<const D: usize>(m: &SMatrix<f64, D, D>) -> Option<SMatrix<f64, D, D>> {
+    let mut l = SMatrix::<f64, D, D>::zeros();
+    for j in 0..D {
+        let mut d = m[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        if !(d > 0.0) {
+            return None;
+        }
+        let d = d.sqrt();
+        l[(j, j)] = d;
+        let inv = 1.0 / d;
+        for i in j + 1..D {
+            let mut s = m[(i, j)];
+            for k in 0..j {
+                s -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = s * inv;
+        }
+    }
+    Some(l)
+}
+
+/// Solves L y = b in place for every column of b.
+#[inline(always)]
+fn forward<const D: usize, const C: usize>(l: &SMatrix<f64, D, D>, b: &mut SMatrix<f64, D, C>) {
+    for c in 0..C {
+        for i in 0..D {
+            let mut s = b[(i, c)];
+            for k in 0..i {
+                s -= l[(i, k)] * b[(k, c)];
+            }
+            b[(i, c)] = s / l[(i, i)];
+        }
+    }
+}
+
+/// Solves Lᵀ x = b in place.
+#[inline(always)]
+fn backward<const D: usize>(l: &SMatrix<f64, D, D>, b: &mut SVector<f64, D>) {
+    for i in (0..D).rev() {
+        let mut s = b[i];
+        for k in i + 1..D {
+            s -= l[(k, i)] * b[k];
+        }
+        b[i] = s / l[(i, i)];
+    }
+}
+
+/// The contacts of one model.
+#[derive(Clone, Debug)]
+pub(crate) struct Group<C, const D: usize> {
+    /// Cone parameters per contact.
+    pub cones: Vec<C>,
+    /// Normal-force bounds in internal units.
+    pub bounds: Vec<Bounds>,
+    /// Normal-force bounds in user units (max, min), ±∞ when absent.
+    pub bounds_user: Vec<(f64, f64)>,
+    /// Contact matrices in the user frame.
+    pub a_user: Vec<SMatrix<f64, 6, D>>,
+    /// Contact matrices in internal rows (T·A_user, null rows zero).
+    pub a: Vec<SMatrix<f64, 6, D>>,
+    /// Contact rotations R_i (columns x, y, n).
+    pub rot: Vec<Matrix3<f64>>,
+    /// Contact positions (user frame).
+    pub pos: Vec<Vector3<f64>>,
+    /// Index of each contact in the user's problem.
+    pub index: Vec<usize>,
+    /// Current forces (internal units).
+    pub f: Vec<SVector<f64, D>>,
+    /// Current local epigraph scalars.
+    pub u: Vec<f64>,
+    /// Forces of the last solution (internal units of that solve), for warm starts.
+    pub f_prev: Vec<SVector<f64, D>>,
+    pub scratch: Vec<Scratch<D>>,
+}
+
+impl<C: ContactModel<D>, const D: usize> Group<C, D> {
+    pub fn with_capacity(n: usize) -> Self {
+        Self {
+            cones: Vec::with_capacity(n),
+            bounds: Vec::with_capacity(n),
+            bounds_user: Vec::with_capacity(n),
+            a_user: Vec::with_capacity(n),
+            a: Vec::with_capacity(n),
+            rot: Vec::with_capacity(n),
+            pos: Vec::with_capacity(n),
+            index: Vec::with_capacity(n),
+            f: Vec::with_capacity(n),
+            u: Vec::with_capacity(n),
+            f_prev: Vec::with_capacity(n),
+            scratch: Vec::with_capacity(n),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.cones.len()
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    pub fn push(
+        &mut self,
+        index: usize,
+        cone: C,
+        rot: Matrix3<f64>,
+        pos: Vector3<f64>,
+        a_user: SMatrix<f64, 6, D>,
+        max: f64,
+        min: f64,
+    ) {
+        self.cones.push(cone);
+        self.bounds.push(Bounds { max, min });
+        self.bounds_user.push((max, min));
+        self.a_user.push(a_user);
+        self.a.push(a_user);
+        self.rot.push(rot);
+        self.pos.push(pos);
+        self.index.push(index);
+        self.f.push(SVector::zeros());
+        self.u.push(0.0);
+        self.f_prev.push(SVector::zeros());
+        self.scratch.push(Scratch::default());
+    }
+
+    /// Σ A_i A_iᵀ in user rows.
+    pub fn gram_user(&self) -> Matrix6<f64> {
+        self.a_user
+            .iter()
+            .fold(Matrix6::zeros(), |g, a| g + a * a.transpose())
+    }
+
+    /// Recomputes internal contact matrices and bounds for row transform `t`, null rows
+    /// `null_mask`, force scale `scale`.
+    pub fn transform(&mut self, t: &Matrix6<f64>, null_mask: &Vector6<f64>, scale: f64) {
+        for i in 0..self.len() {
+            let mut a = t * self.a_user[i];
+            for r in 0..6 {
+                if null_mask[r] != 0.0 {
+                    a.row_mut(r).fill(0.0);
+                }
+            }
+            self.a[i] = a;
+            let (max, min) = self.bounds_user[i];
+            self.bounds[i] = Bounds {
+                max: max / scale,
+                min: min / scale,
+            };
+        }
+    }
+
+    /// Barrier parameter of cones and bounds plus `per_contact` for each contact.
+    pub fn theta(&self, per_contact: f64) -> f64 {
+        self.bounds
+            .iter()
+            .map(|b| 2.0 + b.theta() + per_contact)
+            .sum()
+    }
+
+    /// Least-norm forces f_i = −A_iᵀ Λ⁺ w (AAᵀ = Λ is diagonal internally).
+    pub fn set_least_norm(&mut self, lw: &Vector6<f64>) {
+        for i in 0..self.len() {
+            self.f[i] = -(self.a[i].transpose() * lw);
+        }
+    }
+
+    /// Adds the least-norm correction −A_iᵀ Λ⁺ r to the forces.
+    pub fn correct(&mut self, lr: &Vector6<f64>) {
+        for i in 0..self.len() {
+            self.f[i] -= self.a[i].transpose() * lr;
+        }
+    }
+
+    /// Σ A_i f_i.
+    pub fn af(&self) -> Vector6<f64> {
+        let mut s = Vector6::zeros();
+        for i in 0..self.len() {
+            s += self.a[i] * self.f[i];
+        }
+        s
+    }
+
+    /// Largest phase I infeasibility: max over contacts of the shift s that makes f + s e_z
+    /// lie on the cone or a bound (negative when strictly inside everything).
+    pub fn phase1_violation(&self) -> f64 {
+        let mut v = f64::NEG_INFINITY;
+        for i in 0..self.len() {
+            let f = &self.f[i];
+            let c = &self.cones[i];
+            let fz = f[NORMAL];
+            v = v.max(c.tangential(f) / c.mu() - fz);
+            let b = &self.bounds[i];
+            if b.max.is_finite() {
+                v = v.max(fz - b.max);
+            }
+            if b.min.is_finite() {
+                v = v.max(b.min - fz);
+            }
+        }
+        v
+    }
+
+    /// Pushes forces strictly inside the cone and bounds by raising f_z (and, where an upper
+    /// bound forbids that, shrinking the tangential part); returns whether anything moved.
+    pub fn push_inside(&mut self, margin: f64, floor: f64) -> bool {
+        let mut moved = false;
+        for i in 0..self.len() {
+            let c = self.cones[i];
+            let b = self.bounds[i];
+            let f = &mut self.f[i];
+            let mut lo = c.tangential(f) / c.mu() * (1.0 + margin) + floor;
+            if b.min.is_finite() {
+                lo = lo.max(b.min + floor);
+            }
+            if f[NORMAL] < lo {
+                f[NORMAL] = lo;
+                moved = true;
+            }
+            if b.max.is_finite() && f[NORMAL] >= b.max {
+                let bottom = if b.min.is_finite() { b.min } else { 0.0 };
+                let fz = 0.5 * (bottom + b.max);
+                let tan = c.tangential(f);
+                let k = if tan > 0.0 {
+                    (fz * c.mu() / ((1.0 + margin) * tan)).min(1.0)
+                } else {
+                    1.0
+                };
+                for j in 0..D {
+                    if j != NORMAL {
+                        f[j] *= k;
+                    }
+                }
+                f[NORMAL] = fz;
+                moved = true;
+            }
+        }
+        moved
+    }
+
+    /// Sets u_i = (1 + margin)‖f_i‖ + floor.
+    pub fn init_local(&mut self, margin: f64, floor: f64) {
+        for i in 0..self.len() {
+            self.u[i] = (1.0 + margin) * self.f[i].norm() + floor;
+        }
+    }
+
+    /// Derivatives, residual, block factorisation and reduced-system sums at the current point.
+    /// Returns false if a block Hessian is not positive definite.
+    pub fn assemble<K: Mode>(
+        &mut self,
+        nu: &Vector6<f64>,
+        s: f64,
+        t: f64,
+        acc: &mut Reduced,
+    ) -> bool {
+        for i in 0..self.len() {
+            let a = &self.a[i];
+            let f = &self.f[i];
+            let d = K::block(&self.cones[i], &self.bounds[i], f, self.u[i], s, t);
+            let at = a.transpose();
+            let rf = d.g + at * nu;
+            acc.value += K::value(&self.cones[i], &self.bounds[i], f, self.u[i], s, t);
+            let sc = &mut self.scratch[i];
+            sc.g = d.g;
+            let mut h = d.h;
+            let mut r = rf;
+            acc.res2 += rf.norm_squared();
+            if K::LOCAL {
+                // Eliminate the local scalar inside the block: a rank-one update.
+                let inv = 1.0 / d.huu;
+                h -= d.hfu * d.hfu.transpose() * inv;
+                r -= d.hfu * (d.gu * inv);
+                sc.hfu = d.hfu;
+                sc.huu = d.huu;
+                sc.ru = d.gu;
+                acc.res2 += d.gu * d.gu;
+            }
+            let Some(l) = cholesky(&h) else {
+                return false;
+            };
+            let mut x = at;
+            forward(&l, &mut x);
+            let mut rho = SMatrix::<f64, D, 1>::from(r);
+            forward(&l, &mut rho);
+            let xt = x.transpose();
+            acc.s22 += xt * x;
+            acc.xtrho += xt * rho;
+            if K::SHARED {
+                let mut z = SMatrix::<f64, D, 1>::from(d.q);
+                forward(&l, &mut z);
+                acc.s21 += xt * z;
+                acc.ztz += z.norm_squared();
+                acc.ztrho += z.dot(&rho);
+                acc.gs += d.gs;
+                acc.hss += d.hss;
+                sc.z = z;
+            }
+            acc.af += a * f;
+            sc.l = l;
+            sc.x = x;
+            sc.rho = rho;
+        }
+        true
+    }
+
+    /// df_i = −L⁻ᵀ(L⁻¹r_i + L⁻¹q_i ds + L⁻¹A_iᵀ dν), and du_i from the eliminated row.
+    pub fn back_substitute<K: Mode>(&mut self, ds: f64, dnu: &Vector6<f64>) {
+        for sc in self.scratch.iter_mut() {
+            let mut v = sc.rho + sc.x * dnu;
+            if K::SHARED {
+                v += sc.z * ds;
+            }
+            backward(&sc.l, &mut v);
+            sc.df = -v;
+            if K::LOCAL {
+                sc.du = -(sc.ru + sc.hfu.dot(&sc.df)) / sc.huu;
+            }
+        }
+    }
+
+    /// Residual sums at the trial point x + γ dx with multipliers `nu` and shared scalar `s`;
+    /// None if the trial point leaves the domain.
+    pub fn trial<K: Mode>(
+        &self,
+        gamma: f64,
+        nu: &Vector6<f64>,
+        s: f64,
+        t: f64,
+        acc: &mut Residual,
+    ) -> bool {
+        for i in 0..self.len() {
+            let sc = &self.scratch[i];
+            let f = self.f[i] + sc.df * gamma;
+            let u = self.u[i] + sc.du * gamma;
+            if !K::interior(&self.cones[i], &self.bounds[i], &f, u, s) {
+                return false;
+            }
+            let d = K::block(&self.cones[i], &self.bounds[i], &f, u, s, t);
+            let a = &self.a[i];
+            let rf = d.g + a.transpose() * nu;
+            acc.res2 += rf.norm_squared();
+            if K::LOCAL {
+                acc.res2 += d.gu * d.gu;
+            }
+            acc.gs += d.gs;
+            acc.af += a * f;
+        }
+        true
+    }
+
+    /// Σ_i ∇_f ψᵀ df_i + ∂_u ψ du_i: the slope of t·c + φ along the step (shared part excluded).
+    pub fn slope<K: Mode>(&self) -> f64 {
+        let mut s = 0.0;
+        for sc in &self.scratch {
+            s += sc.g.dot(&sc.df);
+            if K::LOCAL {
+                s += sc.ru * sc.du;
+            }
+        }
+        s
+    }
+
+    /// Σ of the blocks' t·c + φ at x + γ dx, or None outside the domain.
+    pub fn trial_value<K: Mode>(&self, gamma: f64, s: f64, t: f64) -> Option<f64> {
+        let mut v = 0.0;
+        for i in 0..self.len() {
+            let sc = &self.scratch[i];
+            let f = self.f[i] + sc.df * gamma;
+            let u = self.u[i] + sc.du * gamma;
+            if !K::interior(&self.cones[i], &self.bounds[i], &f, u, s) {
+                return None;
+            }
+            v += K::value(&self.cones[i], &self.bounds[i], &f, u, s, t);
+        }
+        Some(v)
+    }
+
+    /// Moves to x + γ dx.
+    pub fn step(&mut self, gamma: f64) {
+        for i in 0..self.len() {
+            let sc = &self.scratch[i];
+            self.f[i] += sc.df * gamma;
+            self.u[i] += sc.du * gamma;
+        }
+    }
+
+    /// Dual quantities at v with bound multipliers from the barrier at parameter t (α_i =
+    /// 1/(t(max − f_z + shift)), β_i = 1/(t(f_z − min + shift))). With `write`, stores
+    /// α, β into the given slices (indexed by user contact).
+    pub fn dual_parts(
+        &self,
+        v: &Vector6<f64>,
+        t: f64,
+        shift: f64,
+        mut write: Option<(&mut [f64], &mut [f64])>,
+    ) -> DualParts {
+        let mut p = DualParts::default();
+        for i in 0..self.len() {
+            let b = &self.bounds[i];
+            let fz = self.f[i][NORMAL];
+            let alpha = if b.max.is_finite() {
+                1.0 / (t * (b.max - fz + shift))
+            } else {
+                0.0
+            };
+            let beta = if b.min.is_finite() {
+                1.0 / (t * (fz - b.min + shift))
+            } else {
+                0.0
+            };
+            if let Some((up, lo)) = write.as_mut() {
+                up[self.index[i]] = alpha;
+                lo[self.index[i]] = beta;
+            }
+            let mut y = self.a[i].transpose() * v;
+            y[NORMAL] += alpha - beta;
+            let c = &self.cones[i];
+            let d = c.dual_distance(&y);
+            if alpha > 0.0 {
+                p.bound_term -= alpha * b.max;
+            }
+            if beta > 0.0 {
+                p.bound_term += beta * b.min;
+            }
+            p.sum_dist += d;
+            p.max_dist = p.max_dist.max(d);
+            p.sum_dist2 += d * d;
+            p.sum_shift += c.dual_normal_shift(&y);
+            p.sum_norm += y.norm();
+            p.phase1_terms += alpha + beta + y[NORMAL];
+        }
+        p
+    }
+
+    /// Objective values at the current forces.
+    pub fn values(&self, v: &mut Values) {
+        for f in &self.f {
+            let n2 = f.norm_squared();
+            let n = n2.sqrt();
+            v.max_norm = v.max_norm.max(n);
+            v.sum_norm += n;
+            v.sum_sq += n2;
+            v.max_fz = v.max_fz.max(f[NORMAL]);
+        }
+    }
+
+    /// Largest ‖f_i‖ and f_z,i (for initialising epigraph scalars).
+    pub fn max_norm_and_fz(&self) -> (f64, f64) {
+        let mut m = Values::default();
+        m.max_fz = f64::NEG_INFINITY;
+        self.values(&mut m);
+        (m.max_norm, m.max_fz)
+    }
+
+    /// Writes forces in user units (local and global) into the solution buffers.
+    pub fn write_forces(
+        &self,
+        scale: f64,
+        forces: &mut [f64],
+        offsets: &[usize],
+        global: &mut [[f64; 6]],
+    ) {
+        for i in 0..self.len() {
+            let idx = self.index[i];
+            let f = self.f[i] * scale;
+            let o = offsets[idx];
+            forces[o..o + D].copy_from_slice(f.as_slice());
+            let r = &self.rot[i];
+            let fg = r * Vector3::new(f[0], f[1], f[2]);
+            let tau = if D == 4 { f[3] } else { 0.0 };
+            let n = r.column(2) * tau;
+            global[idx] = [fg[0], fg[1], fg[2], n[0], n[1], n[2]];
+        }
+    }
+
+    /// Saves the current forces for a later warm start.
+    pub fn save(&mut self) {
+        self.f_prev.copy_from_slice(&self.f);
+    }
+
+    /// Restores the saved forces, rescaled by `ratio` (old scale / new scale).
+    pub fn restore(&mut self, ratio: f64) {
+        for i in 0..self.len() {
+            self.f[i] = self.f_prev[i] * ratio;
+        }
+    }
+}

@@ -1,0 +1,263 @@
+//! Contact models: the friction cone of one contact, its barrier and its dual cone.
+//!
+//! Both models are ellipsoidal cones K = {f : fᵀPf ≥ 0, f_z ≥ 0} with P = diag(p) and
+//! p_z = μ² the only positive entry, so one barrier −log(fᵀPf) (parameter 2) serves both:
+//! ∇ = −2Pf/c and ∇² = −2P/c + 4(Pf)(Pf)ᵀ/c² with c = fᵀPf. They differ in dimension and in
+//! the distance to the dual cone, which is closed-form only for the circular (point) cone.
+
+use nalgebra::SVector;
+
+/// Index of the normal component f_z in every local force vector.
+pub const NORMAL: usize = 2;
+
+/// A friction-cone model with `D` local force components (D = 3 point, D = 4 soft).
+pub trait ContactModel<const D: usize>: Copy + Send + Sync + 'static {
+    /// Diagonal of P: the cone is {f : Σ p_k f_k² ≥ 0, f_z ≥ 0}.
+    fn quad(&self) -> SVector<f64, D>;
+
+    /// Friction coefficient μ.
+    fn mu(&self) -> f64;
+
+    /// sqrt(Σ_{k≠z} w_k f_k²): the quantity the cone bounds by μ f_z.
+    fn tangential(&self, f: &SVector<f64, D>) -> f64;
+
+    /// Distance from y to the dual cone K* (or an upper bound on it: any point of K* gives a
+    /// valid, if weaker, dual bound).
+    fn dual_distance(&self, y: &SVector<f64, D>) -> f64;
+
+    /// Dual-cone tangential measure: y ∈ K* ⇔ `dual_tangential(y)` ≤ y_z/μ.
+    fn dual_tangential(&self, y: &SVector<f64, D>) -> f64;
+
+    /// The smallest λ ≥ 0 with y + λe_z ∈ K*.
+    fn dual_normal_shift(&self, y: &SVector<f64, D>) -> f64 {
+        (self.mu() * self.dual_tangential(y) - y[NORMAL]).max(0.0)
+    }
+
+    /// Strictly inside the cone.
+    #[inline(always)]
+    fn interior(&self, f: &SVector<f64, D>) -> bool {
+        f[NORMAL] > 0.0 && self.cone_value(f) > 0.0
+    }
+
+    /// c(f) = fᵀPf = μ²f_z² − (tangential)², positive inside.
+    #[inline(always)]
+    fn cone_value(&self, f: &SVector<f64, D>) -> f64 {
+        self.quad().component_mul(f).dot(f)
+    }
+}
+
+/// Point contact with Coulomb friction: ‖(f_x, f_y)‖ ≤ μ f_z.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PointContact {
+    /// Friction coefficient.
+    pub mu: f64,
+}
+
+impl ContactModel<3> for PointContact {
+    #[inline(always)]
+    fn quad(&self) -> SVector<f64, 3> {
+        SVector::<f64, 3>::new(-1.0, -1.0, self.mu * self.mu)
+    }
+
+    #[inline(always)]
+    fn mu(&self) -> f64 {
+        self.mu
+    }
+
+    #[inline(always)]
+    fn tangential(&self, f: &SVector<f64, 3>) -> f64 {
+        f[0].hypot(f[1])
+    }
+
+    /// Closed form (§III): 0 inside K*, ‖y‖ inside the polar −K, else the distance to the
+    /// boundary ray, (μ‖y_t‖ − y_z)/sqrt(1 + μ²).
+    #[inline(always)]
+    fn dual_distance(&self, y: &SVector<f64, 3>) -> f64 {
+        let x = y[0].hypot(y[1]);
+        let z = y[2];
+        let mu = self.mu;
+        if z >= mu * x {
+            0.0
+        } else if mu * z <= -x {
+            (x * x + z * z).sqrt()
+        } else {
+            (mu * x - z) / (1.0 + mu * mu).sqrt()
+        }
+    }
+
+    #[inline(always)]
+    fn dual_tangential(&self, y: &SVector<f64, 3>) -> f64 {
+        y[0].hypot(y[1])
+    }
+}
+
+/// Soft contact, elliptic model (§IX-C): sqrt(f_x² + f_y² + σ τ²) ≤ μ f_z with σ = (μ/γ)².
+/// The local vector is (f_x, f_y, f_z, τ).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SoftContact {
+    /// Friction coefficient.
+    pub mu: f64,
+    /// Torsion weight σ = (μ/γ)².
+    pub sigma: f64,
+}
+
+impl ContactModel<4> for SoftContact {
+    #[inline(always)]
+    fn quad(&self) -> SVector<f64, 4> {
+        SVector::<f64, 4>::new(-1.0, -1.0, self.mu * self.mu, -self.sigma)
+    }
+
+    #[inline(always)]
+    fn mu(&self) -> f64 {
+        self.mu
+    }
+
+    #[inline(always)]
+    fn tangential(&self, f: &SVector<f64, 4>) -> f64 {
+        (f[0] * f[0] + f[1] * f[1] + self.sigma * f[3] * f[3]).sqrt()
+    }
+
+    /// Euclidean projection onto K* = {sqrt(y₁² + y₂² + y₄²/σ) ≤ y_z/μ} by a safeguarded
+    /// Newton iteration on the KKT multiplier (the residual is strictly decreasing in it), then
+    /// the distance to that projected point, nudged into K* so the result is never too small.
+    fn dual_distance(&self, y: &SVector<f64, 4>) -> f64 {
+        let mu = self.mu;
+        let w4 = 1.0 / self.sigma; // weight of y₄² in the dual cone
+        let t2 = y[0] * y[0] + y[1] * y[1] + w4 * y[3] * y[3];
+        let z = y[2];
+        if z >= mu * t2.sqrt() {
+            return 0.0;
+        }
+        // Polar cone −K: sqrt(y₁² + y₂² + σy₄²) ≤ −μ y_z.
+        if -mu * z >= (y[0] * y[0] + y[1] * y[1] + self.sigma * y[3] * y[3]).sqrt() {
+            return y.norm();
+        }
+        // Boundary point z(ρ): z_k = y_k/(1 + ρ μ² w_k), z_z = y_z/(1 − ρ); find ρ ≥ 0 with
+        // F(ρ) = (1 − ρ) μ sqrt(Σ w_k z_k²·(1+ρμ²w_k)²/(1+ρμ²w_k)²…) − y_z = 0, written as
+        // F(ρ) = (1 − ρ)·μ·sqrt(Σ w_k y_k²/(1 + ρ μ² w_k)²) − y_z, decreasing in ρ.
+        let m2 = mu * mu;
+        let ws = [1.0, 1.0, w4];
+        let ys = [y[0], y[1], y[3]];
+        let eval = |rho: f64| -> (f64, f64) {
+            let mut s = 0.0;
+            let mut ds = 0.0;
+            for k in 0..3 {
+                let den = 1.0 + rho * m2 * ws[k];
+                let term = ws[k] * ys[k] * ys[k] / (den * den);
+                s += term;
+                ds += -2.0 * term * m2 * ws[k] / den;
+            }
+            let r = s.sqrt();
+            let f = (1.0 - rho) * mu * r - z;
+            let df = -mu * r + (1.0 - rho) * mu * ds / (2.0 * r.max(f64::MIN_POSITIVE));
+            (f, df)
+        };
+        let (mut lo, mut hi) = (0.0f64, 1.0f64);
+        while eval(hi).0 > 0.0 && hi < 1e300 {
+            lo = hi;
+            hi *= 4.0;
+        }
+        let mut rho = 0.5 * (lo + hi);
+        for _ in 0..100 {
+            let (f, df) = eval(rho);
+            if f > 0.0 {
+                lo = rho;
+            } else {
+                hi = rho;
+            }
+            let mut next = rho - f / df;
+            if !(next > lo && next < hi) {
+                next = 0.5 * (lo + hi);
+            }
+            if (next - rho).abs() <= 1e-15 * rho.max(1.0) || hi - lo <= 1e-15 * hi {
+                rho = next;
+                break;
+            }
+            rho = next;
+        }
+        let mut p = SVector::<f64, 4>::zeros();
+        for (k, idx) in [0usize, 1, 3].into_iter().enumerate() {
+            p[idx] = ys[k] / (1.0 + rho * m2 * ws[k]);
+        }
+        let tp = (p[0] * p[0] + p[1] * p[1] + w4 * p[3] * p[3]).sqrt();
+        // Put the point exactly on (or inside) the dual cone: z_z = μ·sqrt(…).
+        p[2] = mu * tp;
+        (y - p).norm()
+    }
+
+    #[inline(always)]
+    fn dual_tangential(&self, y: &SVector<f64, 4>) -> f64 {
+        (y[0] * y[0] + y[1] * y[1] + y[3] * y[3] / self.sigma).sqrt()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Brute-force distance to K*: minimise over a dense sample of the boundary.
+    fn brute_soft(c: &SoftContact, y: &SVector<f64, 4>) -> f64 {
+        let mut best = y.norm(); // distance to the apex
+        let w4 = 1.0 / c.sigma;
+        let n = 200;
+        for a in 0..n {
+            for b in 0..n / 2 {
+                let th = a as f64 / n as f64 * std::f64::consts::TAU;
+                let ph =
+                    b as f64 / (n / 2) as f64 * std::f64::consts::PI - std::f64::consts::FRAC_PI_2;
+                // Unit direction on the dual boundary: tangential (cos th cos ph, sin th cos ph, sin ph/ sqrt(w4))
+                let d = SVector::<f64, 4>::new(
+                    th.cos() * ph.cos(),
+                    th.sin() * ph.cos(),
+                    c.mu,
+                    ph.sin() / w4.sqrt(),
+                );
+                let d = d / d.norm();
+                let s = y.dot(&d).max(0.0);
+                best = best.min((y - d * s).norm());
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn soft_dual_distance_matches_brute_force_and_is_never_smaller() {
+        let c = SoftContact {
+            mu: 0.6,
+            sigma: (0.6f64 / 0.02).powi(2),
+        };
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for _ in 0..50 {
+            let y = SVector::<f64, 4>::new(rnd(), rnd(), rnd(), rnd() * 0.05);
+            let d = c.dual_distance(&y);
+            let b = brute_soft(&c, &y);
+            assert!(d <= b + 1e-9, "d {d} brute {b}");
+            assert!(d >= b - 2e-2 * (1.0 + b), "d {d} brute {b}");
+        }
+    }
+
+    #[test]
+    fn point_dual_distance_is_the_soft_one_without_torsion() {
+        let p = PointContact { mu: 0.7 };
+        let s = SoftContact {
+            mu: 0.7,
+            sigma: 1.0,
+        };
+        for y in [
+            [0.3, -0.2, 0.1],
+            [1.0, 0.0, -3.0],
+            [0.0, 0.1, 1.0],
+            [2.0, 1.0, 0.5],
+        ] {
+            let yp = SVector::<f64, 3>::from(y);
+            let ys = SVector::<f64, 4>::new(y[0], y[1], y[2], 0.0);
+            assert!((p.dual_distance(&yp) - s.dual_distance(&ys)).abs() < 1e-12);
+        }
+    }
+}

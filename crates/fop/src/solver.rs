@@ -1,0 +1,933 @@
+//! The solver: setup, phase I, fixed-t barrier phase II, warm start, certified stopping.
+//!
+//! Allocation contract: [`Solver::new`] allocates everything; [`Solver::solve`],
+//! [`Solver::set_wrench`], [`Solver::set_contact`], [`Solver::set_mu`] and
+//! [`Solver::set_targets`] allocate nothing.
+
+use nalgebra::{Matrix6, Vector3, Vector6};
+
+use crate::frame::{Frame, contact_matrix, contact_rotation};
+use crate::group::{DualParts, Group, Reduced, Residual, Values};
+use crate::model::{PointContact, SoftContact};
+use crate::objective::{MaxForce, MaxNormal, Mode, PhaseOne, SumForce, SumSquares};
+use crate::problem::{
+    Contact, Field, Objective, Problem, SetupError, validate_contact, validate_wrench,
+};
+use crate::settings::Settings;
+use crate::solution::{Solution, Status, Steps};
+
+/// Fraction of the target gap the central point of the final t leaves (§VI-A η).
+const ETA: f64 = 0.8;
+/// Line search: sufficient residual decrease α and backtracking factor β (§IV-C).
+const LS_ALPHA: f64 = 0.01;
+const LS_BETA: f64 = 0.5;
+/// Smallest step length before the line search gives up.
+const LS_MIN: f64 = 1e-14;
+/// A null-direction component of the wrench above this (relative) makes it unreachable.
+const NULL_TOL: f64 = 1e-9;
+/// Relative violation of dual-cone membership accepted in a certificate (roundoff only).
+const CERT_TOL: f64 = 1e-12;
+/// Phase I t grows by this factor whenever its Newton iteration has converged undecided.
+const PHASE1_T_GROWTH: f64 = 8.0;
+/// Phase I gives up deciding when its barrier gap Θ/t falls below this (internal units):
+/// the problem is then within this distance of the feasibility boundary.
+const PHASE1_GAP_MIN: f64 = 1e-10;
+/// Initial phase I barrier parameter t, relative to Θ₁.
+const PHASE1_T0: f64 = 1.0;
+/// Newton decrement² below which a fixed-t subproblem counts as converged.
+const DECREMENT_TOL: f64 = 1e-6;
+
+/// Why a phase ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Outcome {
+    Done(Status),
+    /// Phase I found a strictly feasible point.
+    Feasible,
+    /// A warm start ran out of its step budget.
+    WarmFailed,
+}
+
+/// Iterate state not held by the groups.
+#[derive(Clone, Copy, Debug)]
+struct Iterate {
+    nu: Vector6<f64>,
+    s: f64,
+    t: f64,
+}
+
+/// A Newton direction: multiplier and shared-scalar steps (block steps live in the groups),
+/// and the slope of t·c + φ along it.
+#[derive(Clone, Copy, Debug)]
+struct Direction {
+    dnu: Vector6<f64>,
+    ds: f64,
+    slope: f64,
+}
+
+/// What a warm start restores.
+#[derive(Clone, Copy, Debug)]
+struct WarmState {
+    scale: f64,
+    s: f64,
+    t: f64,
+    /// Normalised internal dual vector of the last solve (its own frame).
+    v: Vector6<f64>,
+    frame_epoch: u64,
+}
+
+/// The grasp force optimizer for one grasp: build once, then solve, update and re-solve.
+///
+/// ```
+/// use fop::{Contact, Problem, Objective, Settings, Solver, Status};
+/// let c = |p: [f64; 3], n: [f64; 3]| Contact::point(p, n, 0.5);
+/// let problem = Problem {
+///     contacts: vec![
+///         c([0.05, 0.0, 0.0], [-1.0, 0.0, 0.0]),
+///         c([-0.05, 0.0, 0.0], [1.0, 0.0, 0.0]),
+///         c([0.0, 0.05, 0.0], [0.0, -1.0, 0.0]),
+///         c([0.0, -0.05, 0.0], [0.0, 1.0, 0.0]),
+///     ],
+///     wrench: [0.0, 0.0, -9.81, 0.0, 0.0, 0.0],
+///     objective: Objective::MaxForce,
+/// };
+/// let mut solver = Solver::new(&problem, Settings::default()).unwrap();
+/// let sol = solver.solve();
+/// assert_eq!(sol.status, Status::Optimal);
+/// assert!(sol.lower_bound <= sol.value && sol.value <= sol.lower_bound * 1.001);
+/// ```
+#[derive(Clone, Debug)]
+pub struct Solver {
+    settings: Settings,
+    objective: Objective,
+    point: Group<PointContact, 3>,
+    soft: Group<SoftContact, 4>,
+    /// Where each user contact lives: (is_soft, index in its group).
+    slots: Vec<(bool, usize)>,
+    frame: Frame,
+    frame_epoch: u64,
+    w_user: Vector6<f64>,
+    /// Internal wrench T w / S with null components removed.
+    w: Vector6<f64>,
+    /// Null-direction part of T w / S (nonzero ⇒ the wrench is out of range).
+    w_null: Vector6<f64>,
+    scale: f64,
+    has_min_bounds: bool,
+    it: Iterate,
+    warm: Option<WarmState>,
+    solution: Solution,
+}
+
+impl Solver {
+    /// Validates the problem and settings, builds frames, contact matrices and every buffer.
+    pub fn new(problem: &Problem, settings: Settings) -> Result<Self, SetupError> {
+        settings.validate()?;
+        if problem.contacts.is_empty() {
+            return Err(SetupError::global(
+                Field::Contacts,
+                "at least one contact is required",
+            ));
+        }
+        validate_wrench(&problem.wrench)?;
+        let n_soft = problem.contacts.iter().filter(|c| c.is_soft()).count();
+        let mut point = Group::with_capacity(problem.contacts.len() - n_soft);
+        let mut soft = Group::with_capacity(n_soft);
+        let mut slots = Vec::with_capacity(problem.contacts.len());
+        let mut dims = Vec::with_capacity(problem.contacts.len());
+        for (i, c) in problem.contacts.iter().enumerate() {
+            validate_contact(i, c)?;
+            let r = contact_rotation(i, c)?;
+            let p = Vector3::from(c.position);
+            let max = c.max_normal.unwrap_or(f64::INFINITY);
+            let min = c.min_normal.unwrap_or(f64::NEG_INFINITY);
+            if let Some(g) = c.torsion {
+                slots.push((true, soft.len()));
+                soft.push(
+                    i,
+                    soft_cone(c.mu, g),
+                    r,
+                    p,
+                    contact_matrix::<4>(&r, &p),
+                    max,
+                    min,
+                );
+            } else {
+                slots.push((false, point.len()));
+                point.push(
+                    i,
+                    PointContact { mu: c.mu },
+                    r,
+                    p,
+                    contact_matrix::<3>(&r, &p),
+                    max,
+                    min,
+                );
+            }
+            dims.push(c.dim());
+        }
+        let has_min_bounds = problem.contacts.iter().any(|c| c.min_normal.is_some());
+        let mut solver = Self {
+            settings,
+            objective: problem.objective,
+            point,
+            soft,
+            slots,
+            frame: Frame::new(&Vector3::zeros(), 0.0, &Matrix6::identity()),
+            frame_epoch: 0,
+            w_user: Vector6::from(problem.wrench),
+            w: Vector6::zeros(),
+            w_null: Vector6::zeros(),
+            scale: 1.0,
+            has_min_bounds,
+            it: Iterate {
+                nu: Vector6::zeros(),
+                s: 0.0,
+                t: 1.0,
+            },
+            warm: None,
+            solution: Solution::new(&dims),
+        };
+        solver.rebuild_frame();
+        Ok(solver)
+    }
+
+    /// The settings in force.
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    /// The objective being minimised.
+    pub fn objective(&self) -> Objective {
+        self.objective
+    }
+
+    /// Number of contacts.
+    pub fn num_contacts(&self) -> usize {
+        self.slots.len()
+    }
+
+    /// Number of independent equilibrium directions (6 unless the geometry is degenerate).
+    pub fn rank(&self) -> usize {
+        self.frame.rank
+    }
+
+    /// The current external wrench.
+    pub fn wrench(&self) -> [f64; 6] {
+        self.w_user.into()
+    }
+
+    /// The last solution.
+    pub fn solution(&self) -> &Solution {
+        &self.solution
+    }
+
+    /// Replaces the external wrench; the next solve warm-starts from the last solution.
+    pub fn set_wrench(&mut self, wrench: [f64; 6]) -> Result<(), SetupError> {
+        validate_wrench(&wrench)?;
+        self.w_user = Vector6::from(wrench);
+        self.rescale();
+        Ok(())
+    }
+
+    /// Replaces contact `index` (same kind: point stays point, soft stays soft).
+    pub fn set_contact(&mut self, index: usize, contact: &Contact) -> Result<(), SetupError> {
+        let Some(&(is_soft, k)) = self.slots.get(index) else {
+            return Err(SetupError::global(
+                Field::Contacts,
+                "contact index out of range",
+            ));
+        };
+        validate_contact(index, contact)?;
+        if contact.is_soft() != is_soft {
+            return Err(SetupError::contact(
+                index,
+                Field::Torsion,
+                "cannot change a contact between point and soft after setup",
+            ));
+        }
+        let r = contact_rotation(index, contact)?;
+        let p = Vector3::from(contact.position);
+        let max = contact.max_normal.unwrap_or(f64::INFINITY);
+        let min = contact.min_normal.unwrap_or(f64::NEG_INFINITY);
+        if is_soft {
+            let g = &mut self.soft;
+            g.cones[k] = soft_cone(contact.mu, contact.torsion.unwrap_or(1.0));
+            g.rot[k] = r;
+            g.pos[k] = p;
+            g.a_user[k] = contact_matrix::<4>(&r, &p);
+            g.bounds_user[k] = (max, min);
+        } else {
+            let g = &mut self.point;
+            g.cones[k] = PointContact { mu: contact.mu };
+            g.rot[k] = r;
+            g.pos[k] = p;
+            g.a_user[k] = contact_matrix::<3>(&r, &p);
+            g.bounds_user[k] = (max, min);
+        }
+        self.has_min_bounds = self.point.bounds_user.iter().any(|b| b.1.is_finite())
+            || self.soft.bounds_user.iter().any(|b| b.1.is_finite());
+        self.rebuild_frame();
+        Ok(())
+    }
+
+    /// Changes the friction coefficient of contact `index`.
+    pub fn set_mu(&mut self, index: usize, mu: f64) -> Result<(), SetupError> {
+        let Some(&(is_soft, k)) = self.slots.get(index) else {
+            return Err(SetupError::global(
+                Field::Contacts,
+                "contact index out of range",
+            ));
+        };
+        if !(mu.is_finite() && mu > 0.0) {
+            return Err(SetupError::contact(
+                index,
+                Field::Mu,
+                "must be positive and finite",
+            ));
+        }
+        if is_soft {
+            let c = self.soft.cones[k];
+            // Keep γ: σ = (μ/γ)², γ = μ/sqrt(σ).
+            let gamma = c.mu / c.sigma.sqrt();
+            self.soft.cones[k] = soft_cone(mu, gamma);
+        } else {
+            self.point.cones[k] = PointContact { mu };
+        }
+        Ok(())
+    }
+
+    /// Sets the early-exit targets U (upper) and L (lower) of §VI-A, in objective units.
+    pub fn set_targets(&mut self, upper: Option<f64>, lower: Option<f64>) {
+        self.settings.upper_target = upper.filter(|u| !u.is_nan());
+        self.settings.lower_target = lower.filter(|l| !l.is_nan());
+    }
+
+    /// Changes the tolerances (validated as in [`Settings::validate`]).
+    pub fn set_tolerances(&mut self, rel_tol: f64, abs_tol: f64) -> Result<(), SetupError> {
+        let s = Settings {
+            rel_tol,
+            abs_tol,
+            ..self.settings
+        };
+        s.validate()?;
+        self.settings = s;
+        Ok(())
+    }
+
+    /// Forgets the last solution, so the next solve starts cold.
+    pub fn reset_warm_start(&mut self) {
+        self.warm = None;
+    }
+
+    /// Dual bound the last solution's dual vector proves for the current wrench, without any
+    /// Newton step (for dual short-circuiting over families of problems). None before a
+    /// successful solve or after the geometry changed.
+    pub fn warm_dual_bound(&mut self) -> Option<f64> {
+        let warm = self.warm?;
+        if warm.frame_epoch != self.frame_epoch || !self.w_null.iter().all(|x| *x == 0.0) {
+            return None;
+        }
+        let parts = self.dual_parts(&warm.v, f64::INFINITY, 0.0);
+        let n = warm.v.dot(&self.w) + parts.bound_term;
+        let (b, _) = self.bound_from(n, &parts);
+        Some(b * self.scale.powi(self.degree()))
+    }
+
+    fn degree(&self) -> i32 {
+        if self.objective == Objective::SumSquares {
+            2
+        } else {
+            1
+        }
+    }
+
+    /// Recomputes T from the current contacts, then the internal data.
+    fn rebuild_frame(&mut self) {
+        let n = self.slots.len() as f64;
+        let c = (self.point.pos.iter().chain(self.soft.pos.iter()))
+            .fold(Vector3::zeros(), |a, p| a + p)
+            / n;
+        let l2 = (self.point.pos.iter().chain(self.soft.pos.iter()))
+            .map(|p| (p - c).norm_squared())
+            .sum::<f64>()
+            / n;
+        let gram = self.point.gram_user() + self.soft.gram_user();
+        self.frame = Frame::new(&c, l2, &gram);
+        self.frame_epoch += 1;
+        self.rescale();
+    }
+
+    /// Recomputes the force scale, internal wrench and internal contact data.
+    fn rescale(&mut self) {
+        let tw = self.frame.t * self.w_user;
+        let mut bound_scale: f64 = 0.0;
+        for b in self
+            .point
+            .bounds_user
+            .iter()
+            .chain(self.soft.bounds_user.iter())
+        {
+            if b.1.is_finite() {
+                bound_scale = bound_scale.max(b.1);
+            }
+        }
+        let mut s = tw.norm().max(bound_scale);
+        if !(s > 0.0 && s.is_finite()) {
+            s = 1.0;
+        }
+        self.scale = s;
+        let mut w = tw / s;
+        let mut wn = Vector6::zeros();
+        for k in 0..6 {
+            if self.frame.null_mask[k] != 0.0 {
+                wn[k] = w[k];
+                w[k] = 0.0;
+            }
+        }
+        self.w = w;
+        self.w_null = wn;
+        self.point
+            .transform(&self.frame.t, &self.frame.null_mask, s);
+        self.soft.transform(&self.frame.t, &self.frame.null_mask, s);
+    }
+
+    /// Solves the problem as it stands, warm-started from the previous solution when there is
+    /// one (and `settings.warm_start`), else cold.
+    pub fn solve(&mut self) -> &Solution {
+        let warm = self.settings.warm_start;
+        self.solve_inner(warm)
+    }
+
+    /// Solves from scratch, ignoring any previous solution.
+    pub fn solve_cold(&mut self) -> &Solution {
+        self.solve_inner(false)
+    }
+
+    fn solve_inner(&mut self, warm: bool) -> &Solution {
+        self.solution.steps = Steps::default();
+        self.solution.warm_started = false;
+        let status = self.run(warm);
+        self.finish(status);
+        &self.solution
+    }
+
+    fn run(&mut self, warm: bool) -> Status {
+        // Wrench outside the range of A: certificate is the null direction.
+        let wn = self.w_null.norm();
+        let wr = self.w.norm();
+        if wn > NULL_TOL * (wn + wr) {
+            self.it.nu = self.w_null / wn;
+            self.it.t = 1.0;
+            self.it.s = 0.0;
+            self.write_certificate(&(self.w_null / wn), 1.0, 0.0, true);
+            return Status::Infeasible;
+        }
+        if wr == 0.0 && !self.has_min_bounds {
+            // Nothing to resist: zero forces are optimal, the zero dual proves it.
+            for f in self.point.f.iter_mut() {
+                f.fill(0.0);
+            }
+            for f in self.soft.f.iter_mut() {
+                f.fill(0.0);
+            }
+            self.it.nu = Vector6::zeros();
+            self.it.t = 1.0;
+            self.solution.value = 0.0;
+            self.solution.lower_bound = 0.0;
+            self.solution.dual = [0.0; 6];
+            return Status::Optimal;
+        }
+        if warm && let Some(ws) = self.warm {
+            match self.warm_start(ws) {
+                Outcome::Done(status) => {
+                    self.solution.warm_started = true;
+                    return status;
+                }
+                _ => {
+                    self.solution.steps.discarded_warm = self.solution.steps.phase2;
+                    self.solution.steps.phase2 = 0;
+                }
+            }
+        }
+        match self.phase_one() {
+            Outcome::Feasible => {}
+            Outcome::Done(status) => return status,
+            Outcome::WarmFailed => return Status::NumericalTrouble,
+        }
+        self.start_phase_two();
+        match self.phase_two_dispatch(u32::MAX) {
+            Outcome::Done(status) => status,
+            _ => Status::NumericalTrouble,
+        }
+    }
+
+    fn phase_two_dispatch(&mut self, budget: u32) -> Outcome {
+        match self.objective {
+            Objective::MaxForce => self.phase_two::<MaxForce>(budget),
+            Objective::SumForce => self.phase_two::<SumForce>(budget),
+            Objective::SumSquares => self.phase_two::<SumSquares>(budget),
+            Objective::MaxNormal => self.phase_two::<MaxNormal>(budget),
+        }
+    }
+
+    fn steps_used(&self) -> u32 {
+        self.solution.steps.total()
+    }
+
+    /// Θ of the current objective's phase II.
+    fn theta(&self) -> f64 {
+        let per = match self.objective {
+            Objective::MaxForce => MaxForce::THETA_OBJECTIVE,
+            Objective::SumForce => SumForce::THETA_OBJECTIVE,
+            Objective::SumSquares => SumSquares::THETA_OBJECTIVE,
+            Objective::MaxNormal => MaxNormal::THETA_OBJECTIVE,
+        };
+        self.point.theta(per) + self.soft.theta(per)
+    }
+
+    /// Sets the epigraph scalars strictly above the current forces.
+    fn init_epigraph(&mut self) {
+        let (pn, pz) = self.point.max_norm_and_fz();
+        let (sn, sz) = self.soft.max_norm_and_fz();
+        self.it.s = match self.objective {
+            Objective::MaxForce => 1.1 * pn.max(sn) + 1e-3,
+            Objective::MaxNormal => pz.max(sz) + 0.1 * pz.max(sz).abs() + 1e-3,
+            _ => 0.0,
+        };
+        if self.objective == Objective::SumForce {
+            self.point.init_local(0.1, 1e-3);
+            self.soft.init_local(0.1, 1e-3);
+        }
+    }
+
+    /// Phase II starting point from a strictly feasible force: epigraph, ν = 0, initial t.
+    fn start_phase_two(&mut self) {
+        self.init_epigraph();
+        self.it.nu = Vector6::zeros();
+        let p = self.current_value();
+        let theta = self.theta();
+        let target = self.target_gap(p);
+        self.it.t = theta / (ETA * target);
+    }
+
+    /// The gap a solve must close, given a value estimate (internal units).
+    fn target_gap(&self, estimate: f64) -> f64 {
+        let abs = self.settings.abs_tol / self.scale.powi(self.degree());
+        abs.max(self.settings.rel_tol * estimate.max(0.0))
+    }
+
+    fn current_value(&self) -> f64 {
+        let mut v = Values {
+            max_fz: f64::NEG_INFINITY,
+            ..Values::default()
+        };
+        self.point.values(&mut v);
+        self.soft.values(&mut v);
+        match self.objective {
+            Objective::MaxForce => v.max_norm,
+            Objective::SumForce => v.sum_norm,
+            Objective::SumSquares => v.sum_sq,
+            Objective::MaxNormal => v.max_fz,
+        }
+    }
+
+    fn dual_parts(&self, v: &Vector6<f64>, t: f64, shift: f64) -> DualParts {
+        let a = self.point.dual_parts(v, t, shift, None);
+        let b = self.soft.dual_parts(v, t, shift, None);
+        DualParts {
+            bound_term: a.bound_term + b.bound_term,
+            sum_dist: a.sum_dist + b.sum_dist,
+            max_dist: a.max_dist.max(b.max_dist),
+            sum_dist2: a.sum_dist2 + b.sum_dist2,
+            sum_shift: a.sum_shift + b.sum_shift,
+            sum_norm: a.sum_norm + b.sum_norm,
+            phase1_terms: a.phase1_terms + b.phase1_terms,
+        }
+    }
+
+    /// The objective's dual bound (internal units) from numerator N and the dual parts, and
+    /// the factor that turns v into the normalised dual (sensitivity).
+    fn bound_from(&self, n: f64, p: &DualParts) -> (f64, f64) {
+        let den = match self.objective {
+            Objective::MaxForce => p.sum_dist,
+            Objective::SumForce => p.max_dist,
+            Objective::MaxNormal => p.sum_shift,
+            Objective::SumSquares => {
+                return if n > 0.0 && p.sum_dist2 > 0.0 {
+                    (n * n / p.sum_dist2, 2.0 * n / p.sum_dist2)
+                } else {
+                    (0.0, 0.0)
+                };
+            }
+        };
+        if den > 0.0 && n > 0.0 {
+            (n / den, 1.0 / den)
+        } else {
+            (0.0, 0.0)
+        }
+    }
+
+    /// Assembles the Newton system at the current point: the sums, the residual norm and the
+    /// equilibrium residual norm.
+    fn assemble<K: Mode>(&mut self) -> Option<(Reduced, f64, f64)> {
+        let mut acc = Reduced::zero();
+        let Iterate { nu, s, t } = self.it;
+        if !self.point.assemble::<K>(&nu, s, t, &mut acc)
+            || !self.soft.assemble::<K>(&nu, s, t, &mut acc)
+        {
+            return None;
+        }
+        let (gs, hss) = K::shared_terms(s, t);
+        acc.gs += gs;
+        acc.hss += hss;
+        acc.value += K::shared_value(s, t);
+        let rp = acc.af + self.w;
+        let rs = if K::SHARED { acc.gs } else { 0.0 };
+        let norm = (acc.res2 + rs * rs + rp.norm_squared()).sqrt();
+        Some((acc, norm, rp.norm()))
+    }
+
+    /// Solves the reduced 6×6 system (§V) and back-substitutes the block steps.
+    fn direction<K: Mode>(&mut self, acc: &Reduced) -> Option<Direction> {
+        let rp = acc.af + self.w;
+        let rs = if K::SHARED { acc.gs } else { 0.0 };
+        let s11 = acc.hss - acc.ztz;
+        if !(s11 > 0.0) {
+            return None;
+        }
+        let b1 = -rs + acc.ztrho;
+        let mut m = acc.s22 + acc.s21 * acc.s21.transpose() / s11;
+        for k in 0..6 {
+            m[(k, k)] += self.frame.null_mask[k];
+        }
+        let rhs = (rp - acc.xtrho) - acc.s21 * (b1 / s11);
+        let chol = m.cholesky()?;
+        let dnu = chol.solve(&rhs);
+        let ds = if K::SHARED {
+            (b1 + acc.s21.dot(&dnu)) / s11
+        } else {
+            0.0
+        };
+        if !(ds.is_finite() && dnu.iter().all(|x| x.is_finite())) {
+            return None;
+        }
+        self.point.back_substitute::<K>(ds, &dnu);
+        self.soft.back_substitute::<K>(ds, &dnu);
+        let slope = self.point.slope::<K>()
+            + self.soft.slope::<K>()
+            + if K::SHARED { acc.gs * ds } else { 0.0 };
+        Some(Direction { dnu, ds, slope })
+    }
+
+    /// Backtracking line search and step. From a point satisfying equilibrium, the feasible
+    /// Newton method: Armijo on t·c + φ, and ν jumps to its Newton estimate. Otherwise the
+    /// infeasible-start method of §IV-C: the residual norm must fall by (1 − αγ).
+    fn line_search<K: Mode>(
+        &mut self,
+        dir: &Direction,
+        acc: &Reduced,
+        r0: f64,
+        feasible: bool,
+    ) -> Option<f64> {
+        let Iterate { nu, s, t } = self.it;
+        let Direction { dnu, ds, slope } = *dir;
+        let mut gamma = 1.0;
+        loop {
+            let s1 = s + gamma * ds;
+            let accept = if !K::shared_interior(s1) {
+                false
+            } else if feasible {
+                let value = match (
+                    self.point.trial_value::<K>(gamma, s1, t),
+                    self.soft.trial_value::<K>(gamma, s1, t),
+                ) {
+                    (Some(a), Some(b)) => Some(a + b + K::shared_value(s1, t)),
+                    _ => None,
+                };
+                match value {
+                    // Near convergence the decrease drowns in roundoff: take the full step.
+                    Some(_) if -slope <= 1e-12 * (1.0 + acc.value.abs()) => true,
+                    Some(v) => v <= acc.value + LS_ALPHA * gamma * slope,
+                    None => false,
+                }
+            } else {
+                let nu1 = nu + dnu * gamma;
+                let mut r = Residual::zero();
+                if self.point.trial::<K>(gamma, &nu1, s1, t, &mut r)
+                    && self.soft.trial::<K>(gamma, &nu1, s1, t, &mut r)
+                {
+                    let rs1 = if K::SHARED {
+                        r.gs + K::shared_terms(s1, t).0
+                    } else {
+                        0.0
+                    };
+                    let rp1 = r.af + self.w;
+                    let r1 = (r.res2 + rs1 * rs1 + rp1.norm_squared()).sqrt();
+                    r1 <= (1.0 - LS_ALPHA * gamma) * r0
+                } else {
+                    false
+                }
+            };
+            if accept {
+                break;
+            }
+            gamma *= LS_BETA;
+            if gamma < LS_MIN {
+                return None;
+            }
+        }
+        self.point.step(gamma);
+        self.soft.step(gamma);
+        self.it.s += gamma * ds;
+        self.it.nu += if feasible { dnu } else { dnu * gamma };
+        Some(gamma)
+    }
+
+    /// Equilibrium residual small enough to count as satisfied.
+    fn is_feasible(&self, rp: f64, value: f64) -> bool {
+        rp <= 1e-10 * (1.0 + value.abs())
+    }
+
+    /// Phase I: from the least-norm forces to a strictly feasible point or a certificate.
+    fn phase_one(&mut self) -> Outcome {
+        let lw = self.lambda_pinv(&self.w);
+        self.point.set_least_norm(&lw);
+        self.soft.set_least_norm(&lw);
+        let viol = self
+            .point
+            .phase1_violation()
+            .max(self.soft.phase1_violation());
+        if viol < 0.0 {
+            return Outcome::Feasible;
+        }
+        let theta1 = self.point.theta(0.0) + self.soft.theta(0.0) + PhaseOne::THETA_SHARED;
+        self.it.s = viol + 0.1 * viol.max(0.0) + 1e-2;
+        self.it.nu = Vector6::zeros();
+        self.it.t = PHASE1_T0 * theta1 / (1.0 + self.it.s);
+        loop {
+            if self.steps_used() >= self.settings.max_newton_steps {
+                return Outcome::Done(Status::IterationLimit);
+            }
+            let Some((acc, r0, rp)) = self.assemble::<PhaseOne>() else {
+                return Outcome::Done(Status::NumericalTrouble);
+            };
+            let feasible = self.is_feasible(rp, self.it.s);
+            let Some(dir) = self.direction::<PhaseOne>(&acc) else {
+                return Outcome::Done(Status::NumericalTrouble);
+            };
+            self.solution.steps.phase1 += 1;
+            if feasible {
+                // Farkas: v = ν⁺/t with the barrier's bound multipliers certifies
+                // infeasibility if it lies in the dual cones (to roundoff) and drives w.
+                let v = (self.it.nu + dir.dnu) / self.it.t;
+                let parts = self.dual_parts(&v, self.it.t, self.it.s);
+                let n = v.dot(&self.w) + parts.bound_term;
+                if n > 0.0 && parts.sum_dist <= CERT_TOL * parts.sum_norm.max(f64::MIN_POSITIVE) {
+                    self.write_certificate(&v, self.it.t, self.it.s, false);
+                    return Outcome::Done(Status::Infeasible);
+                }
+                if -dir.slope < DECREMENT_TOL && theta1 / self.it.t < PHASE1_GAP_MIN {
+                    let (bound, _) = self.bound_from(n, &parts);
+                    self.write_certificate(&v, self.it.t, self.it.s, false);
+                    self.solution.lower_bound = bound * self.scale.powi(self.degree());
+                    return Outcome::Done(Status::PracticallyInfeasible);
+                }
+            }
+            if self
+                .line_search::<PhaseOne>(&dir, &acc, r0, feasible)
+                .is_none()
+            {
+                return Outcome::Done(Status::NumericalTrouble);
+            }
+            if self.it.s < 0.0 {
+                return Outcome::Feasible;
+            }
+            if -dir.slope < DECREMENT_TOL {
+                self.it.t *= PHASE1_T_GROWTH;
+            }
+        }
+    }
+
+    /// Phase II at fixed t with certified stopping; `budget` bounds its Newton steps.
+    fn phase_two<K: Mode>(&mut self, budget: u32) -> Outcome {
+        let theta = self.theta();
+        let mut taken = 0u32;
+        let deg = self.degree();
+        let unit = self.scale.powi(deg);
+        loop {
+            if self.steps_used() >= self.settings.max_newton_steps {
+                return Outcome::Done(Status::IterationLimit);
+            }
+            if taken >= budget {
+                return Outcome::WarmFailed;
+            }
+            let Some((acc, r0, rp)) = self.assemble::<K>() else {
+                return Outcome::Done(Status::NumericalTrouble);
+            };
+            let value = self.current_value();
+            let feasible = self.is_feasible(rp, value);
+            let Some(dir) = self.direction::<K>(&acc) else {
+                return Outcome::Done(Status::NumericalTrouble);
+            };
+            self.solution.steps.phase2 += 1;
+            taken += 1;
+            let mut next_t = self.it.t;
+            if feasible {
+                let v = (self.it.nu + dir.dnu) / self.it.t;
+                let parts = self.dual_parts(&v, self.it.t, 0.0);
+                let n = v.dot(&self.w) + parts.bound_term;
+                let (mut bound, k) = self.bound_from(n, &parts);
+                bound = bound.min(value);
+                let gap = value - bound;
+                if std::env::var("FOP_TRACE").is_ok() {
+                    eprintln!(
+                        "p2 it {taken} value {value:.6} bound {bound:.6} t {:.3e} r0 {r0:.3e} s {:.4} slope {:.3e}",
+                        self.it.t, self.it.s, dir.slope
+                    );
+                }
+                let abs = self.settings.abs_tol / unit;
+                let rel = self.settings.rel_tol;
+                let mut status = None;
+                if gap <= abs || gap <= rel * bound {
+                    status = Some(Status::Optimal);
+                } else if self.settings.upper_target.is_some_and(|u| value * unit < u) {
+                    status = Some(Status::UpperTargetMet);
+                } else if self.settings.lower_target.is_some_and(|l| bound * unit > l) {
+                    status = Some(Status::LowerTargetExceeded);
+                }
+                if let Some(status) = status {
+                    self.record_optimal(value, bound, &(v * k));
+                    return Outcome::Done(status);
+                }
+                // Keep t at the value whose central point meets the target (§VI-A), as the
+                // bound tells us more about the optimum.
+                next_t = next_t.max(theta / (ETA * self.target_gap(bound.max(value * 0.5))));
+            }
+            if self.line_search::<K>(&dir, &acc, r0, feasible).is_none() {
+                return Outcome::Done(Status::NumericalTrouble);
+            }
+            if next_t > self.it.t {
+                self.it.nu *= next_t / self.it.t;
+                self.it.t = next_t;
+            }
+        }
+    }
+
+    fn record_optimal(&mut self, value: f64, bound: f64, vnorm: &Vector6<f64>) {
+        let deg = self.degree();
+        let unit = self.scale.powi(deg);
+        self.solution.value = value * unit;
+        self.solution.lower_bound = bound * unit;
+        let vu = self.frame.t.transpose() * vnorm * self.scale.powi(deg - 1);
+        self.solution.dual = vu.into();
+        self.warm = Some(WarmState {
+            scale: self.scale,
+            s: self.it.s,
+            t: self.it.t,
+            v: *vnorm,
+            frame_epoch: self.frame_epoch,
+        });
+        self.point.save();
+        self.soft.save();
+    }
+
+    /// Warm start (§VII-A): previous forces, corrected onto the new equilibrium, pushed inside
+    /// the cones, then phase II with a step budget.
+    fn warm_start(&mut self, ws: WarmState) -> Outcome {
+        let ratio = ws.scale / self.scale;
+        self.point.restore(ratio);
+        self.soft.restore(ratio);
+        let r = self.point.af() + self.soft.af() + self.w;
+        let lr = self.lambda_pinv(&r);
+        self.point.correct(&lr);
+        self.soft.correct(&lr);
+        self.point.push_inside(1e-3, 1e-6);
+        self.soft.push_inside(1e-3, 1e-6);
+        self.init_epigraph();
+        let deg = self.degree();
+        let t_scale = (self.scale / ws.scale).powi(deg);
+        self.it.t = ws.t * t_scale;
+        self.it.nu = if ws.frame_epoch == self.frame_epoch {
+            ws.v * self.it.t
+        } else {
+            Vector6::zeros()
+        };
+        let _ = ws.s;
+        let budget = self.settings.warm_start_max_steps;
+        self.phase_two_dispatch(budget)
+    }
+
+    /// Λ⁺ r: pseudo-inverse of the (diagonal) internal AAᵀ.
+    fn lambda_pinv(&self, r: &Vector6<f64>) -> Vector6<f64> {
+        let mut out = Vector6::zeros();
+        for k in 0..6 {
+            if self.frame.lambda[k] > 0.0 {
+                out[k] = r[k] / self.frame.lambda[k];
+            }
+        }
+        out
+    }
+
+    /// Stores v (internal) and the bound multipliers as the certificate in user units.
+    fn write_certificate(&mut self, v: &Vector6<f64>, t: f64, shift: f64, null_direction: bool) {
+        let vu = self.frame.t.transpose() * v;
+        let norm = vu.norm();
+        let k = if norm > 0.0 { 1.0 / norm } else { 1.0 };
+        let cert = &mut self.solution.cert;
+        cert.v = (vu * k).into();
+        cert.upper_multipliers.fill(0.0);
+        cert.lower_multipliers.fill(0.0);
+        if !null_direction {
+            let (up, lo) = (&mut cert.upper_multipliers, &mut cert.lower_multipliers);
+            self.point
+                .dual_parts(v, t, shift, Some((&mut up[..], &mut lo[..])));
+            self.soft
+                .dual_parts(v, t, shift, Some((&mut up[..], &mut lo[..])));
+            // Multipliers were computed for internal bounds (user/S); in user units the same
+            // α, β appear with N scaled by 1/S, so only the common normalisation applies.
+            for x in up.iter_mut().chain(lo.iter_mut()) {
+                *x *= k;
+            }
+        }
+        self.solution.dual = cert.v;
+    }
+
+    fn finish(&mut self, status: Status) {
+        self.solution.status = status;
+        let scale = self.scale;
+        let value = self.current_value() * scale.powi(self.degree());
+        let sol = &mut self.solution;
+        match status {
+            Status::Infeasible | Status::PracticallyInfeasible => {
+                sol.value = f64::INFINITY;
+                if status == Status::Infeasible {
+                    sol.lower_bound = f64::INFINITY;
+                }
+                // No forces hold the object; report zeros rather than a meaningless iterate.
+                sol.forces.fill(0.0);
+                for g in sol.global.iter_mut() {
+                    *g = [0.0; 6];
+                }
+                self.warm = None;
+                return;
+            }
+            Status::IterationLimit | Status::NumericalTrouble => {
+                sol.value = value;
+                sol.lower_bound = 0.0;
+                self.warm = None;
+            }
+            _ => {}
+        }
+        let sol = &mut self.solution;
+        self.point
+            .write_forces(scale, &mut sol.forces, &sol.offsets, &mut sol.global);
+        self.soft
+            .write_forces(scale, &mut sol.forces, &sol.offsets, &mut sol.global);
+    }
+}
+
+fn soft_cone(mu: f64, gamma: f64) -> SoftContact {
+    SoftContact {
+        mu,
+        sigma: (mu / gamma) * (mu / gamma),
+    }
+}

@@ -1,0 +1,1 @@
+//! The fop daemon and its client library.

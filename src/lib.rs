@@ -1,0 +1,4 @@
+//! Workspace-level helpers shared by the integration tests, benchmarks and examples:
+//! locating and reading the reference corpora in `../shared/cases/`.
+
+pub mod corpus;
