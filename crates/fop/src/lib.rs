@@ -36,6 +36,7 @@
 //! [`Solver::new`] allocates all storage. `solve`, `set_wrench`, `set_contact`, `set_mu` and
 //! `set_targets` never allocate.
 
+pub mod family;
 mod frame;
 mod group;
 pub mod model;

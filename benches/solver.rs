@@ -1,0 +1,5 @@
+//! Core solver benchmarks (filled in by issue 2 work).
+use criterion::{Criterion, criterion_group, criterion_main};
+fn bench(_c: &mut Criterion) {}
+criterion_group!(benches, bench);
+criterion_main!(benches);
