@@ -209,6 +209,20 @@ fn base_value<C: ContactModel<D>, const D: usize>(
     v
 }
 
+/// Weight of the phase I regularisation ρ(t)·‖f_i‖², ρ = PHASE1_REG/t.
+///
+/// Without it the phase I barrier is unbounded below whenever internal forces exist that lie
+/// in every cone but not strictly inside all of them (common with two contacts): the iterate
+/// drifts to infinite squeezing without lowering s. The term bounds the drift at
+/// ‖f‖ ~ sqrt(t/PHASE1_REG) and vanishes relative to the barrier as t grows, so the
+/// multipliers still converge to an exact infeasibility certificate.
+pub(crate) const PHASE1_REG: f64 = 1e-2;
+
+#[inline(always)]
+fn phase1_reg(t: f64) -> f64 {
+    PHASE1_REG / t
+}
+
 /// Phase I (§VI-B): minimise s subject to f_i + s e_z ∈ K_i, bounds relaxed by s, s > −1.
 pub(crate) struct PhaseOne;
 
@@ -238,7 +252,7 @@ impl Mode for PhaseOne {
         f: &SVector<f64, D>,
         _u: f64,
         s: f64,
-        _t: f64,
+        t: f64,
     ) -> BlockDerivs<D> {
         let mut d = BlockDerivs::zero();
         let mut fc = *f;
@@ -248,6 +262,11 @@ impl Mode for PhaseOne {
         d.q = d.h.column(NORMAL).into_owned();
         d.gs = d.g[NORMAL];
         d.hss = d.h[(NORMAL, NORMAL)];
+        let reg = phase1_reg(t);
+        d.g += f * (2.0 * reg);
+        for k in 0..D {
+            d.h[(k, k)] += 2.0 * reg;
+        }
         let fz = f[NORMAL];
         if b.max.is_finite() {
             // −log(max − f_z + s)
@@ -277,11 +296,11 @@ impl Mode for PhaseOne {
         f: &SVector<f64, D>,
         _u: f64,
         s: f64,
-        _t: f64,
+        t: f64,
     ) -> f64 {
         let mut fc = *f;
         fc[NORMAL] += s;
-        base_value(cone, b, &fc, f[NORMAL], s)
+        base_value(cone, b, &fc, f[NORMAL], s) + phase1_reg(t) * f.norm_squared()
     }
 
     #[inline(always)]

@@ -715,6 +715,7 @@ impl Solver {
                 return Outcome::Done(Status::NumericalTrouble);
             };
             self.solution.steps.phase1 += 1;
+            if std::env::var("FOP_TRACE").is_ok() { eprintln!("p1 s {:.4e} t {:.3e} slope {:.3e} r0 {r0:.3e} rp {rp:.3e} value {:.3e}", self.it.s, self.it.t, dir.slope, self.current_value()); }
             if feasible {
                 // Farkas: v = ν⁺/t with the barrier's bound multipliers certifies
                 // infeasibility if it lies in the dual cones (to roundoff) and drives w.
