@@ -1,1 +1,23 @@
-//! The fop daemon and its client library.
+//! # fopd — the realtime grasp force optimization daemon
+//!
+//! Controllers register a grasp once over iceoryx2 request-response (shared memory, zero
+//! copy) and then stream wrenches; the daemon keeps one warm-started `fop::Solver` per client
+//! and answers with forces, the certified bound, Newton steps and solve time. Every request
+//! and response is logged to MCAP (JSON + JSON Schema, Foxglove-readable) by a writer thread
+//! fed through a lock-free queue; `fop replay` re-solves a log with the current library.
+//!
+//! Modules: [`msg`] (wire types and byte layout), [`config`], [`server`] (the daemon),
+//! [`client`] (the Rust client library), [`log`] (MCAP writer), [`replay`], [`demo`].
+
+pub mod client;
+pub mod config;
+pub mod demo;
+pub mod log;
+pub mod msg;
+pub mod replay;
+pub mod server;
+
+pub use client::{Client, ClientError, ClientOptions, WaitMode};
+pub use config::{Config, ServerMode};
+pub use msg::{Code, ContactMsg, MAX_CONTACTS, Request, Response};
+pub use server::{Daemon, RunSummary, ServerError, StopHandle};

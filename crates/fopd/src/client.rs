@@ -1,0 +1,446 @@
+//! The Rust client library for controllers.
+//!
+//! ```no_run
+//! use fopd::{Client, ClientOptions};
+//! let mut client = Client::connect(ClientOptions::new("fopd")).unwrap();
+//! let problem = fop::Problem {
+//!     contacts: vec![
+//!         fop::Contact::point([0.05, 0.0, 0.0], [-1.0, 0.0, 0.0], 0.5),
+//!         fop::Contact::point([-0.05, 0.0, 0.0], [1.0, 0.0, 0.0], 0.5),
+//!     ],
+//!     wrench: [0.0, 0.0, -9.81, 0.0, 0.0, 0.0],
+//!     objective: fop::Objective::MaxForce,
+//! };
+//! client.register(&problem, &fop::Settings::default()).unwrap();
+//! let r = client.solve([0.0, 0.0, -9.81, 0.0, 0.0, 0.0]).unwrap();
+//! println!("F_max = {} (bound {})", r.value, r.lower_bound);
+//! ```
+//!
+//! [`Client::solve`] blocks up to the timeout. Loops that must never block use
+//! [`Client::send`] and then [`Client::poll`] once per cycle. Both transparently re-register
+//! the grasp when the daemon answers "unknown session" (it was restarted).
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::pending_response::PendingResponse;
+use iceoryx2::port::client::Client as RpcClient;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::prelude::*;
+
+use crate::config;
+use crate::msg::{self, Code, Request, Response, kind};
+
+/// How a blocking call waits for its response.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WaitMode {
+    /// Spin on the response queue (lowest latency, burns the core).
+    Spin,
+    /// Spin, yielding the CPU between polls (for machines with fewer cores than threads).
+    Yield,
+    /// Sleep on an iceoryx2 event the daemon triggers after each response.
+    Event,
+}
+
+/// Client settings.
+#[derive(Clone, Debug)]
+pub struct ClientOptions {
+    /// Service prefix of the daemon (its `service` config key).
+    pub service: String,
+    /// How blocking calls wait.
+    pub wait: WaitMode,
+    /// Timeout of a blocking call and of a pending non-blocking request.
+    pub timeout: Duration,
+    /// How long [`Client::connect`] waits for the daemon's service to appear.
+    pub connect_timeout: Duration,
+}
+
+impl ClientOptions {
+    /// Defaults: event wait, 100 ms timeout, 5 s connect timeout.
+    pub fn new(service: &str) -> Self {
+        ClientOptions {
+            service: service.to_string(),
+            wait: WaitMode::Event,
+            timeout: Duration::from_millis(100),
+            connect_timeout: Duration::from_secs(5),
+        }
+    }
+}
+
+/// A client-side failure.
+#[derive(Debug, thiserror::Error)]
+pub enum ClientError {
+    /// iceoryx2 refused something.
+    #[error("iceoryx2: {0}")]
+    Ipc(String),
+    /// The daemon's service did not appear within the connect timeout.
+    #[error("no fopd service {0:?} (is the daemon running?)")]
+    NoService(String),
+    /// No server was connected when the request was sent.
+    #[error("no daemon connected")]
+    NoServer,
+    /// No response within the timeout.
+    #[error("timed out waiting for the daemon")]
+    Timeout,
+    /// `send` while a request is pending, or `poll` with nothing pending.
+    #[error("{0}")]
+    Usage(&'static str),
+    /// The daemon rejected the request.
+    #[error("rejected ({}): {message}", code.name())]
+    Rejected {
+        /// Protocol code.
+        code: Code,
+        /// The daemon's message (names the field).
+        message: String,
+    },
+    /// More contacts than the wire capacity.
+    #[error("contacts: at most {} contacts fit in a request", msg::MAX_CONTACTS)]
+    TooManyContacts,
+}
+
+fn ipc<E: core::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> ClientError {
+    move |e| ClientError::Ipc(format!("{what}: {e:?}"))
+}
+
+type Pending = PendingResponse<ipc::Service, Request, (), Response, ()>;
+
+struct InFlight {
+    response: Pending,
+    kind: u32,
+    wrench: [f64; 6],
+    sent: Instant,
+}
+
+/// A connection to the daemon. Not `Send`: create one per thread.
+pub struct Client {
+    opts: ClientOptions,
+    rpc: RpcClient<ipc::Service, Request, (), Response, ()>,
+    wake: Option<Notifier<ipc::Service>>,
+    listener: Option<Listener<ipc::Service>>,
+    register: Option<Box<Request>>,
+    session: u64,
+    seq: u64,
+    server_event_mode: bool,
+    in_flight: Option<InFlight>,
+    /// Wrench to send once a transparent re-register (non-blocking path) completes.
+    resend_after_register: Option<[f64; 6]>,
+    last: Box<Response>,
+    reregistrations: u64,
+    node: Node<ipc::Service>,
+}
+
+impl Client {
+    /// Opens the daemon's service, waiting up to `connect_timeout` for it to appear.
+    pub fn connect(opts: ClientOptions) -> Result<Client, ClientError> {
+        let node = NodeBuilder::new()
+            .create::<ipc::Service>()
+            .map_err(ipc("create node"))?;
+        let rpc_name: ServiceName = config::rpc_service_name(&opts.service)
+            .as_str()
+            .try_into()
+            .map_err(ipc("service name"))?;
+        let deadline = Instant::now() + opts.connect_timeout;
+        let service = loop {
+            match node
+                .service_builder(&rpc_name)
+                .request_response::<Request, Response>()
+                .open()
+            {
+                Ok(s) => break s,
+                Err(e) => {
+                    if Instant::now() >= deadline {
+                        return Err(ClientError::NoService(format!("{rpc_name} ({e:?})")));
+                    }
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+            }
+        };
+        let rpc = service
+            .client_builder()
+            .create()
+            .map_err(ipc("create client port"))?;
+        let wake_name: ServiceName = config::wake_service_name(&opts.service)
+            .as_str()
+            .try_into()
+            .map_err(ipc("service name"))?;
+        let wake = node
+            .service_builder(&wake_name)
+            .event()
+            .open()
+            .ok()
+            .and_then(|ev| ev.notifier_builder().create().ok());
+        let listener = match opts.wait {
+            WaitMode::Event => {
+                let name: ServiceName = config::client_event_name(&opts.service, rpc.id().value())
+                    .as_str()
+                    .try_into()
+                    .map_err(ipc("service name"))?;
+                let ev = node
+                    .service_builder(&name)
+                    .event()
+                    .open_or_create()
+                    .map_err(ipc("create client event"))?;
+                Some(
+                    ev.listener_builder()
+                        .create()
+                        .map_err(ipc("create listener"))?,
+                )
+            }
+            _ => None,
+        };
+        // Keep the port factory alive through the ports; it is not needed afterwards.
+        drop(service);
+        Ok(Client {
+            opts,
+            rpc,
+            wake,
+            listener,
+            register: None,
+            session: 0,
+            seq: 0,
+            server_event_mode: true,
+            in_flight: None,
+            resend_after_register: None,
+            last: Box::default(),
+            reregistrations: 0,
+            node,
+        })
+    }
+
+    /// This client's iceoryx2 port id (the daemon logs it as `client`).
+    pub fn id(&self) -> u128 {
+        self.rpc.id().value()
+    }
+
+    /// The session handle of the registered grasp (0 before register).
+    pub fn session(&self) -> u64 {
+        self.session
+    }
+
+    /// How many times the grasp was re-registered because the daemon lost the session.
+    pub fn reregistrations(&self) -> u64 {
+        self.reregistrations
+    }
+
+    /// The last response received.
+    pub fn last_response(&self) -> &Response {
+        &self.last
+    }
+
+    /// The iceoryx2 node of this client.
+    pub fn node(&self) -> &Node<ipc::Service> {
+        &self.node
+    }
+
+    /// Registers a grasp (blocking). The daemon builds a solver for it and solves it once for
+    /// `problem.wrench`; the response is returned.
+    pub fn register(
+        &mut self,
+        problem: &fop::Problem,
+        settings: &fop::Settings,
+    ) -> Result<&Response, ClientError> {
+        let mut req =
+            Request::register(problem, settings).map_err(|_| ClientError::TooManyContacts)?;
+        if self.opts.wait == WaitMode::Event {
+            req.flags |= msg::FLAG_NOTIFY;
+        }
+        self.register = Some(req);
+        self.register_blocking()?;
+        Ok(&self.last)
+    }
+
+    /// Registers a raw request as is (for tests of the daemon's input checks).
+    pub fn register_raw(&mut self, req: Box<Request>) -> Result<&Response, ClientError> {
+        self.register = Some(req);
+        self.register_blocking()?;
+        Ok(&self.last)
+    }
+
+    fn register_blocking(&mut self) -> Result<(), ClientError> {
+        self.in_flight = None;
+        self.send_register()?;
+        self.wait_in_flight()?;
+        self.finish_register()
+    }
+
+    fn finish_register(&mut self) -> Result<(), ClientError> {
+        check(&self.last)?;
+        self.session = self.last.session;
+        self.server_event_mode = self.last.server_mode == 1;
+        Ok(())
+    }
+
+    /// Solves the registered grasp for `wrench`, blocking up to the timeout.
+    pub fn solve(&mut self, wrench: [f64; 6]) -> Result<&Response, ClientError> {
+        if self.register.is_none() {
+            return Err(ClientError::Usage("solve before register"));
+        }
+        self.in_flight = None;
+        self.resend_after_register = None;
+        self.send_small(kind::SOLVE, wrench)?;
+        self.wait_in_flight()?;
+        if self.last.code() == Some(Code::UnknownSession) {
+            self.reregistrations += 1;
+            self.register_blocking()?;
+            self.send_small(kind::SOLVE, wrench)?;
+            self.wait_in_flight()?;
+        }
+        check(&self.last)?;
+        Ok(&self.last)
+    }
+
+    /// Sends a solve request without waiting. Fails if a request is still pending.
+    pub fn send(&mut self, wrench: [f64; 6]) -> Result<(), ClientError> {
+        if self.register.is_none() {
+            return Err(ClientError::Usage("send before register"));
+        }
+        if self.in_flight.is_some() {
+            return Err(ClientError::Usage("a request is still pending"));
+        }
+        self.send_small(kind::SOLVE, wrench)
+    }
+
+    /// True while a request sent by [`send`](Self::send) is unanswered.
+    pub fn is_pending(&self) -> bool {
+        self.in_flight.is_some()
+    }
+
+    /// Checks once, without blocking, for the response to [`send`](Self::send).
+    /// `Ok(None)`: not there yet (or a transparent re-register is in progress).
+    pub fn poll(&mut self) -> Result<Option<&Response>, ClientError> {
+        let Some(f) = &self.in_flight else {
+            return Err(ClientError::Usage("poll with nothing pending"));
+        };
+        let got = f.response.receive().map_err(ipc("receive"))?;
+        match got {
+            None => {
+                if f.sent.elapsed() > self.opts.timeout {
+                    self.in_flight = None;
+                    self.resend_after_register = None;
+                    return Err(ClientError::Timeout);
+                }
+                Ok(None)
+            }
+            Some(r) => {
+                self.last.copy_from(r.payload());
+                drop(r);
+                let f = self.in_flight.take().expect("in flight");
+                if f.kind == kind::REGISTER {
+                    self.finish_register()?;
+                    if let Some(w) = self.resend_after_register.take() {
+                        self.send_small(kind::SOLVE, w)?;
+                    }
+                    return Ok(None);
+                }
+                if self.last.code() == Some(Code::UnknownSession) && self.register.is_some() {
+                    self.reregistrations += 1;
+                    self.resend_after_register = Some(f.wrench);
+                    self.send_register()?;
+                    return Ok(None);
+                }
+                check(&self.last)?;
+                Ok(Some(&self.last))
+            }
+        }
+    }
+
+    fn after_send(
+        &mut self,
+        response: Pending,
+        kind: u32,
+        wrench: [f64; 6],
+    ) -> Result<(), ClientError> {
+        if response.number_of_server_connections() == 0 {
+            return Err(ClientError::NoServer);
+        }
+        if self.server_event_mode {
+            if let Some(w) = &self.wake {
+                let _ = w.notify();
+            }
+        }
+        self.in_flight = Some(InFlight {
+            response,
+            kind,
+            wrench,
+            sent: Instant::now(),
+        });
+        Ok(())
+    }
+
+    fn send_register(&mut self) -> Result<(), ClientError> {
+        let reg = self.register.as_ref().expect("register request");
+        self.seq += 1;
+        let mut req = reg.clone();
+        req.seq = self.seq;
+        let wrench = req.wrench;
+        let loan = self.rpc.loan_uninit().map_err(ipc("loan request"))?;
+        let pending = loan
+            .write_payload(*req)
+            .send()
+            .map_err(ipc("send request"))?;
+        // A fresh register always tells us the server mode; until then, notify.
+        self.server_event_mode = true;
+        self.after_send(pending, kind::REGISTER, wrench)
+    }
+
+    fn send_small(&mut self, kind: u32, wrench: [f64; 6]) -> Result<(), ClientError> {
+        self.seq += 1;
+        let flags = self.register.as_ref().map_or(0, |r| r.flags);
+        let mut loan = self.rpc.loan_uninit().map_err(ipc("loan request"))?;
+        // SAFETY: the loaned payload is valid for writes of a Request; `write_small_request`
+        // initialises every field.
+        let loan = unsafe {
+            msg::write_small_request(
+                loan.payload_mut().as_mut_ptr(),
+                kind,
+                flags,
+                self.seq,
+                self.session,
+                wrench,
+            );
+            loan.assume_init()
+        };
+        let pending = loan.send().map_err(ipc("send request"))?;
+        self.after_send(pending, kind, wrench)
+    }
+
+    fn wait_in_flight(&mut self) -> Result<(), ClientError> {
+        let f = self
+            .in_flight
+            .take()
+            .ok_or(ClientError::Usage("nothing pending"))?;
+        let deadline = f.sent + self.opts.timeout;
+        let mut spins: u32 = 0;
+        loop {
+            if let Some(r) = f.response.receive().map_err(ipc("receive"))? {
+                self.last.copy_from(r.payload());
+                return Ok(());
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Err(ClientError::Timeout);
+            }
+            match (&self.listener, self.opts.wait) {
+                (Some(l), WaitMode::Event) => {
+                    let _ = l.timed_wait(|_| {}, (deadline - now).min(Duration::from_millis(10)));
+                }
+                (_, WaitMode::Yield) | (None, WaitMode::Event) => std::thread::yield_now(),
+                (_, WaitMode::Spin) => {
+                    spins = spins.wrapping_add(1);
+                    core::hint::spin_loop();
+                }
+            }
+        }
+    }
+}
+
+fn check(r: &Response) -> Result<(), ClientError> {
+    match r.code() {
+        Some(Code::Ok) => Ok(()),
+        Some(code) => Err(ClientError::Rejected {
+            code,
+            message: r.message().to_string(),
+        }),
+        None => Err(ClientError::Ipc(format!("bad response code {}", r.code))),
+    }
+}

@@ -1,0 +1,119 @@
+//! Helpers shared by the fopd integration tests.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+use std::sync::mpsc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use fopd::{Config, Daemon, RunSummary, ServerMode, StopHandle};
+
+/// A service prefix and log dir unique to this test process and name, so tests run in parallel.
+pub fn unique(name: &str) -> (String, PathBuf) {
+    let nonce = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .subsec_nanos();
+    let service = format!("fopd-test/{}-{}-{}", name, std::process::id(), nonce);
+    let dir = std::env::temp_dir().join(format!(
+        "fopd-test-{}-{}-{}",
+        name,
+        std::process::id(),
+        nonce
+    ));
+    (service, dir)
+}
+
+/// An in-process daemon on its own thread.
+pub struct TestDaemon {
+    pub stop: StopHandle,
+    pub thread: Option<JoinHandle<Result<RunSummary, fopd::ServerError>>>,
+    pub service: String,
+    pub dir: PathBuf,
+}
+
+impl TestDaemon {
+    pub fn start(name: &str, mode: ServerMode) -> TestDaemon {
+        let (service, dir) = unique(name);
+        let cfg = Config {
+            service: service.clone(),
+            mode,
+            log_dir: Some(dir.clone()),
+            flush_ms: 100,
+            ..Config::default()
+        };
+        Self::start_with(cfg)
+    }
+
+    pub fn start_with(cfg: Config) -> TestDaemon {
+        let service = cfg.service.clone();
+        let dir = cfg.log_dir.clone().unwrap_or_default();
+        let mut d = Daemon::new(cfg).unwrap();
+        let stop = d.stop_handle();
+        let (tx, rx) = mpsc::channel();
+        d.notify_ready(tx);
+        let thread = std::thread::spawn(move || d.run());
+        rx.recv_timeout(Duration::from_secs(20)).unwrap().unwrap();
+        TestDaemon {
+            stop,
+            thread: Some(thread),
+            service,
+            dir,
+        }
+    }
+
+    pub fn finish(mut self) -> RunSummary {
+        self.stop.stop();
+        self.thread.take().unwrap().join().unwrap().unwrap()
+    }
+}
+
+impl Drop for TestDaemon {
+    fn drop(&mut self) {
+        self.stop.stop();
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// Two opposed fingers plus a thumb under a small box; holds gravity with mu = 0.5.
+pub fn grasp() -> fop::Problem {
+    fop::Problem {
+        contacts: vec![
+            fop::Contact::point([0.05, 0.0, 0.0], [-1.0, 0.0, 0.0], 0.5),
+            fop::Contact::point([-0.05, 0.0, 0.0], [1.0, 0.0, 0.0], 0.5),
+            fop::Contact::point([0.0, 0.05, 0.0], [0.0, -1.0, 0.0], 0.5),
+        ],
+        wrench: [0.0, 0.0, -9.81, 0.0, 0.0, 0.0],
+        objective: fop::Objective::MaxForce,
+    }
+}
+
+/// Residual of Σ_i (f_i, p_i × f_i + m_i) + w (should be ~0 for balancing forces).
+pub fn balance_residual(p: &fop::Problem, forces: &[[f64; 6]], w: [f64; 6]) -> f64 {
+    let mut r = w;
+    for (c, f) in p.contacts.iter().zip(forces) {
+        let x = c.position;
+        r[0] += f[0];
+        r[1] += f[1];
+        r[2] += f[2];
+        r[3] += x[1] * f[2] - x[2] * f[1] + f[3];
+        r[4] += x[2] * f[0] - x[0] * f[2] + f[4];
+        r[5] += x[0] * f[1] - x[1] * f[0] + f[5];
+    }
+    r.iter().map(|v| v.abs()).fold(0.0, f64::max)
+}
+
+/// All `.mcap` files in a directory, sorted.
+pub fn mcap_files(dir: &std::path::Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map(|it| {
+            it.filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+                .collect()
+        })
+        .unwrap_or_default();
+    v.sort();
+    v
+}
