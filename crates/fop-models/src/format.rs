@@ -1,51 +1,691 @@
-//! The JSON problem format of `shared/spec/problem-format.md` (provisional reader).
+//! The problem file format of `shared/spec/problem-format.md`: serde types, a reader with
+//! validation that names the line, the contact and the field, and conversions to and from
+//! [`fop::Problem`].
+//!
+//! Reading goes text → [`read_documents`] (one JSON object, possibly pretty-printed, or JSON
+//! Lines) → [`problem_file_from_value`] (structure: types, lengths, unknown or missing
+//! fields) → [`ProblemFile::validate`] (values: finite numbers, non-zero normals, μ > 0, …)
+//! → [`ProblemFile::to_problem`]. The serde derives accept the same documents and exist for
+//! writing and for callers embedding problems in their own messages; call
+//! [`ProblemFile::validate`] after deserializing that way.
+//!
+//! JSON has no NaN or infinity. A number too large for f64 (`1e999`) is rejected with its
+//! field named; `null` where a number belongs is rejected too (result files write non-finite
+//! numbers as `null`, so a `null` here means the value was not finite).
 
-use serde_json::Value;
+use std::fmt;
 
-/// Builds a problem from a JSON problem object.
-pub fn problem_from_value(v: &Value) -> Result<fop::Problem, String> {
-    let arr = |x: &Value, n: usize, what: &str| -> Result<Vec<f64>, String> {
-        let a = x.as_array().ok_or(format!("{what}: not an array"))?;
-        if a.len() != n {
-            return Err(format!("{what}: expected {n} numbers"));
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value};
+
+use crate::json::{self, Seg, render_path};
+
+/// A problem document: one grasp force optimization problem, exactly the fields of the spec.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProblemFile {
+    /// Optional label, echoed in results.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+    /// The contacts; at least one.
+    pub contacts: Vec<ContactFile>,
+    /// External wrench on the object (f_x, f_y, f_z, τ_x, τ_y, τ_z), torque about the
+    /// global origin.
+    pub wrench: [f64; 6],
+    /// What to minimise; absent means `max_force`.
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        with = "objective_name"
+    )]
+    pub objective: Option<fop::Objective>,
+    /// Optional box of external wrenches for worst-case analysis.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wrench_box: Option<WrenchBox>,
+}
+
+/// One contact of a problem document.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactFile {
+    /// Contact point, global frame.
+    pub position: [f64; 3],
+    /// Surface normal pointing into the object; any non-zero length.
+    pub normal: [f64; 3],
+    /// Optional local x axis (projected onto the contact plane and normalised).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tangent: Option<[f64; 3]>,
+    /// Coulomb friction coefficient, > 0.
+    pub mu: f64,
+    /// Soft contact: torsional coefficient γ > 0 (metres).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub torsion: Option<f64>,
+    /// Upper bound on the normal force.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_normal: Option<f64>,
+    /// Lower bound on the normal force.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_normal: Option<f64>,
+}
+
+/// A box of external wrenches, component-wise `lower ≤ w ≤ upper`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WrenchBox {
+    /// Lower corner.
+    pub lower: [f64; 6],
+    /// Upper corner.
+    pub upper: [f64; 6],
+}
+
+/// A rejected document: where (line, contact, field) and why.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FormatError {
+    /// 1-based line of the input where the document (or the syntax error) is, if known.
+    pub line: Option<usize>,
+    /// Index of the offending contact, if the error is inside `contacts[i]`.
+    pub contact: Option<usize>,
+    /// Path of the offending field, e.g. `contacts[2].mu` or `wrench`; empty for the
+    /// document as a whole.
+    pub field: String,
+    /// What is wrong.
+    pub reason: String,
+}
+
+impl fmt::Display for FormatError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if let Some(l) = self.line {
+            write!(f, "line {l}: ")?;
         }
-        a.iter()
-            .map(|e| e.as_f64().ok_or(format!("{what}: not a number")))
-            .collect()
-    };
-    let mut contacts = Vec::new();
-    for (i, c) in v["contacts"]
-        .as_array()
-        .ok_or("contacts: not an array")?
-        .iter()
-        .enumerate()
-    {
-        let p = arr(&c["position"], 3, &format!("contacts[{i}].position"))?;
-        let n = arr(&c["normal"], 3, &format!("contacts[{i}].normal"))?;
-        let t = match c.get("tangent") {
-            Some(t) => Some(arr(t, 3, &format!("contacts[{i}].tangent"))?),
-            None => None,
-        };
-        contacts.push(fop::Contact {
-            position: [p[0], p[1], p[2]],
-            normal: [n[0], n[1], n[2]],
-            tangent: t.map(|t| [t[0], t[1], t[2]]),
-            mu: c["mu"]
-                .as_f64()
-                .ok_or(format!("contacts[{i}].mu: not a number"))?,
-            torsion: c.get("torsion").and_then(Value::as_f64),
-            max_normal: c.get("max_normal").and_then(Value::as_f64),
-            min_normal: c.get("min_normal").and_then(Value::as_f64),
-        });
+        if self.field.is_empty() {
+            write!(f, "{}", self.reason)
+        } else {
+            write!(f, "{}: {}", self.field, self.reason)
+        }
     }
-    let w = arr(&v["wrench"], 6, "wrench")?;
-    let objective = match v.get("objective").and_then(Value::as_str) {
-        None => fop::Objective::MaxForce,
-        Some(s) => fop::Objective::from_name(s).ok_or(format!("objective: unknown {s}"))?,
+}
+
+impl std::error::Error for FormatError {}
+
+impl FormatError {
+    fn at(path: &[Seg], reason: impl Into<String>) -> Self {
+        let contact = match path {
+            [Seg::Key(k), Seg::Index(i), ..] if k == "contacts" => Some(*i),
+            _ => None,
+        };
+        Self {
+            line: None,
+            contact,
+            field: render_path(path),
+            reason: reason.into(),
+        }
+    }
+
+    /// The same error attributed to input line `line`.
+    pub fn on_line(mut self, line: usize) -> Self {
+        self.line = Some(line);
+        self
+    }
+}
+
+/// Top-level fields of a problem document, in spec order.
+const PROBLEM_FIELDS: [&str; 5] = ["name", "contacts", "wrench", "objective", "wrench_box"];
+/// Fields of a contact, in spec order.
+const CONTACT_FIELDS: [&str; 7] = [
+    "position",
+    "normal",
+    "tangent",
+    "mu",
+    "torsion",
+    "max_normal",
+    "min_normal",
+];
+
+/// Builds a validated [`fop::Problem`] from a JSON problem object (kept for the corpus
+/// reader of the workspace tests).
+pub fn problem_from_value(v: &Value) -> Result<fop::Problem, FormatError> {
+    Ok(problem_file_from_value(v)?.to_problem())
+}
+
+/// Reads and validates a problem document from a JSON value.
+pub fn problem_file_from_value(v: &Value) -> Result<ProblemFile, FormatError> {
+    let mut path = Vec::new();
+    let obj = object(v, &path, &PROBLEM_FIELDS)?;
+    let name = match obj.get("name") {
+        None | Some(Value::Null) => None,
+        Some(Value::String(s)) => Some(s.clone()),
+        Some(other) => {
+            return Err(FormatError::at(
+                &[key("name")],
+                format!("must be a string, got {}", kind(other)),
+            ));
+        }
     };
-    Ok(fop::Problem {
+    path.push(key("contacts"));
+    let contacts_value = obj
+        .get("contacts")
+        .ok_or_else(|| FormatError::at(&path, "missing (a problem needs at least one contact)"))?;
+    let list = contacts_value.as_array().ok_or_else(|| {
+        FormatError::at(
+            &path,
+            format!("must be an array of contacts, got {}", kind(contacts_value)),
+        )
+    })?;
+    let mut contacts = Vec::with_capacity(list.len());
+    for (i, c) in list.iter().enumerate() {
+        path.push(Seg::Index(i));
+        contacts.push(contact_from_value(c, &mut path)?);
+        path.pop();
+    }
+    path.pop();
+    let wrench = numbers::<6>(required(obj, "wrench", &path)?, &[key("wrench")])?;
+    let objective = match obj.get("objective") {
+        None => None,
+        Some(Value::String(s)) => Some(objective_from_name(s, &[key("objective")])?),
+        Some(other) => {
+            return Err(FormatError::at(
+                &[key("objective")],
+                format!("must be a string, got {}", kind(other)),
+            ));
+        }
+    };
+    let wrench_box = match obj.get("wrench_box") {
+        None => None,
+        Some(b) => {
+            let p = [key("wrench_box")];
+            let bo = object(b, &p, &["lower", "upper"])?;
+            let lower = numbers::<6>(
+                required(bo, "lower", &p)?,
+                &[key("wrench_box"), key("lower")],
+            )?;
+            let upper = numbers::<6>(
+                required(bo, "upper", &p)?,
+                &[key("wrench_box"), key("upper")],
+            )?;
+            Some(WrenchBox { lower, upper })
+        }
+    };
+    let file = ProblemFile {
+        name,
         contacts,
-        wrench: [w[0], w[1], w[2], w[3], w[4], w[5]],
+        wrench,
         objective,
+        wrench_box,
+    };
+    file.validate()?;
+    Ok(file)
+}
+
+fn contact_from_value(v: &Value, path: &mut Vec<Seg>) -> Result<ContactFile, FormatError> {
+    let obj = object(v, path, &CONTACT_FIELDS)?;
+    let vec3 = |name: &str, path: &mut Vec<Seg>| -> Result<Option<[f64; 3]>, FormatError> {
+        match obj.get(name) {
+            None => Ok(None),
+            Some(x) => {
+                path.push(key(name));
+                let r = numbers::<3>(x, path);
+                path.pop();
+                r.map(Some)
+            }
+        }
+    };
+    let scalar = |name: &str, path: &mut Vec<Seg>| -> Result<Option<f64>, FormatError> {
+        match obj.get(name) {
+            None => Ok(None),
+            Some(x) => {
+                path.push(key(name));
+                let r = number(x, path);
+                path.pop();
+                r.map(Some)
+            }
+        }
+    };
+    let missing = |name: &str, path: &mut Vec<Seg>, what: &str| {
+        path.push(key(name));
+        let e = FormatError::at(path, format!("missing ({what})"));
+        path.pop();
+        e
+    };
+    let position = vec3("position", path)?
+        .ok_or_else(|| missing("position", path, "the contact point, 3 numbers"))?;
+    let normal = vec3("normal", path)?
+        .ok_or_else(|| missing("normal", path, "the inward surface normal, 3 numbers"))?;
+    let tangent = vec3("tangent", path)?;
+    let mu = scalar("mu", path)?
+        .ok_or_else(|| missing("mu", path, "the friction coefficient, a number > 0"))?;
+    Ok(ContactFile {
+        position,
+        normal,
+        tangent,
+        mu,
+        torsion: scalar("torsion", path)?,
+        max_normal: scalar("max_normal", path)?,
+        min_normal: scalar("min_normal", path)?,
     })
+}
+
+impl ProblemFile {
+    /// Checks every value against the spec: at least one contact; all numbers finite;
+    /// normals non-zero; tangents non-zero and not parallel to their normal; μ > 0;
+    /// torsion > 0; max_normal > 0; min_normal ≥ 0 and ≤ max_normal; wrench box
+    /// lower ≤ upper.
+    pub fn validate(&self) -> Result<(), FormatError> {
+        if self.contacts.is_empty() {
+            return Err(FormatError::at(
+                &[key("contacts")],
+                "must have at least one contact",
+            ));
+        }
+        for (i, c) in self.contacts.iter().enumerate() {
+            c.validate(i)?;
+        }
+        finite_all(&self.wrench, &[key("wrench")])?;
+        if let Some(b) = &self.wrench_box {
+            finite_all(&b.lower, &[key("wrench_box"), key("lower")])?;
+            finite_all(&b.upper, &[key("wrench_box"), key("upper")])?;
+            for k in 0..6 {
+                if b.upper[k] < b.lower[k] {
+                    return Err(FormatError::at(
+                        &[key("wrench_box"), key("upper"), Seg::Index(k)],
+                        format!("{} is below lower[{k}] = {}", b.upper[k], b.lower[k]),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The objective, `max_force` when absent.
+    pub fn objective(&self) -> fop::Objective {
+        self.objective.unwrap_or_default()
+    }
+
+    /// The solver's problem. Does not validate: the solver's setup checks again, and
+    /// [`ProblemFile::validate`] gives the file-level message.
+    pub fn to_problem(&self) -> fop::Problem {
+        fop::Problem {
+            contacts: self.contacts.iter().map(ContactFile::to_contact).collect(),
+            wrench: self.wrench,
+            objective: self.objective(),
+        }
+    }
+
+    /// The document of a solver problem (objective written out).
+    pub fn from_problem(name: Option<String>, problem: &fop::Problem) -> Self {
+        Self {
+            name,
+            contacts: problem.contacts.iter().map(ContactFile::from).collect(),
+            wrench: problem.wrench,
+            objective: Some(problem.objective),
+            wrench_box: None,
+        }
+    }
+
+    /// One JSON line (no trailing newline).
+    pub fn to_json_line(&self) -> String {
+        serde_json::to_string(self).expect("a problem file always serializes")
+    }
+}
+
+impl ContactFile {
+    /// Checks this contact's values (see [`ProblemFile::validate`]); `i` is its index.
+    pub fn validate(&self, i: usize) -> Result<(), FormatError> {
+        let at = |name: &str| vec![key("contacts"), Seg::Index(i), key(name)];
+        finite_all(&self.position, &at("position"))?;
+        finite_all(&self.normal, &at("normal"))?;
+        let n_scale = max_abs(&self.normal);
+        if n_scale == 0.0 {
+            return Err(FormatError::at(
+                &at("normal"),
+                "must not be zero (it gives the direction the finger pushes)",
+            ));
+        }
+        if let Some(t) = &self.tangent {
+            finite_all(t, &at("tangent"))?;
+            let t_scale = max_abs(t);
+            if t_scale == 0.0 {
+                return Err(FormatError::at(&at("tangent"), "must not be zero"));
+            }
+            // Scale both to max-norm 1 so tiny or huge inputs neither underflow nor overflow.
+            let n = self.normal.map(|x| x / n_scale);
+            let t = t.map(|x| x / t_scale);
+            let nn = dot(&n, &n);
+            let tn = dot(&t, &n);
+            let perp2 = dot(&t, &t) - tn * tn / nn;
+            if perp2 <= 1e-18 * dot(&t, &t) {
+                return Err(FormatError::at(
+                    &at("tangent"),
+                    "must not be parallel to the normal (its projection onto the contact plane is zero)",
+                ));
+            }
+        }
+        positive(self.mu, &at("mu"))?;
+        if let Some(g) = self.torsion {
+            positive(g, &at("torsion"))?;
+        }
+        if let Some(m) = self.max_normal {
+            positive(m, &at("max_normal"))?;
+        }
+        if let Some(m) = self.min_normal {
+            finite(m, &at("min_normal"))?;
+            if m < 0.0 {
+                return Err(FormatError::at(
+                    &at("min_normal"),
+                    format!("must not be negative, got {m}"),
+                ));
+            }
+            if let Some(hi) = self.max_normal
+                && m > hi
+            {
+                return Err(FormatError::at(
+                    &at("min_normal"),
+                    format!("{m} is greater than max_normal = {hi}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The solver's contact.
+    pub fn to_contact(&self) -> fop::Contact {
+        fop::Contact {
+            position: self.position,
+            normal: self.normal,
+            tangent: self.tangent,
+            mu: self.mu,
+            torsion: self.torsion,
+            max_normal: self.max_normal,
+            min_normal: self.min_normal,
+        }
+    }
+}
+
+impl From<&fop::Contact> for ContactFile {
+    fn from(c: &fop::Contact) -> Self {
+        Self {
+            position: c.position,
+            normal: c.normal,
+            tangent: c.tangent,
+            mu: c.mu,
+            torsion: c.torsion,
+            max_normal: c.max_normal,
+            min_normal: c.min_normal,
+        }
+    }
+}
+
+impl From<&ProblemFile> for fop::Problem {
+    fn from(f: &ProblemFile) -> Self {
+        f.to_problem()
+    }
+}
+
+/// One document of an input text: where it starts and what it parsed to.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Document {
+    /// 1-based line where the document starts.
+    pub line: usize,
+    /// The JSON value, or why the text is not JSON.
+    pub value: Result<Value, FormatError>,
+}
+
+/// Splits an input text into JSON documents: JSON Lines when there is more than one
+/// non-blank line and the first is a complete JSON value on its own; otherwise a single
+/// (possibly pretty-printed) JSON document. Blank lines are skipped; a UTF-8 byte-order
+/// mark is ignored. Each JSON Lines line is parsed on its own, so one bad line does not
+/// hide the others.
+pub fn read_documents(text: &str) -> Vec<Document> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let lines: Vec<(usize, &str)> = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| (i + 1, l))
+        .collect();
+    let Some(&(first_line, first)) = lines.first() else {
+        return Vec::new();
+    };
+    let first_parsed = json::parse(first);
+    if lines.len() == 1 || first_parsed.is_ok() {
+        let mut docs = Vec::with_capacity(lines.len());
+        docs.push(document(first_line, first_parsed));
+        for &(line, l) in &lines[1..] {
+            docs.push(document(line, json::parse(l)));
+        }
+        return docs;
+    }
+    // A multi-line document: parse the text from its first non-blank line.
+    let start = text
+        .lines()
+        .take(first_line - 1)
+        .map(|l| l.len() + 1)
+        .sum::<usize>()
+        .min(text.len());
+    let parsed = json::parse(&text[start..]).map_err(|mut f| {
+        f.line += first_line - 1;
+        f
+    });
+    vec![document(first_line, parsed)]
+}
+
+fn document(line: usize, parsed: Result<Value, json::ParseFailure>) -> Document {
+    Document {
+        line,
+        value: parsed.map_err(|f| {
+            let err_line = if f.line > 0 { line + f.line - 1 } else { line };
+            let mut e = FormatError::at(&f.path, format!("{} (column {})", f.message, f.column));
+            if f.path.is_empty() {
+                e.reason = format!("invalid JSON: {}", e.reason);
+            }
+            e.on_line(err_line)
+        }),
+    }
+}
+
+/// A problem document and its position in the input.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Entry {
+    /// 1-based line where the document starts.
+    pub line: usize,
+    /// The document, or why it was rejected (the error names this line).
+    pub problem: Result<ProblemFile, FormatError>,
+    /// The `reference` object when the line is a corpus line (`{"problem": …, "reference": …}`).
+    pub reference: Option<Value>,
+}
+
+/// Reads every problem of an input text ([`read_documents`] + [`problem_file_from_value`]).
+/// A corpus line `{"problem": {...}, "reference": {...}}` is accepted too: its problem is
+/// read and its reference returned alongside.
+pub fn read_problems(text: &str) -> Vec<Entry> {
+    read_documents(text)
+        .into_iter()
+        .map(|d| {
+            let line = d.line;
+            match d.value {
+                Err(e) => Entry {
+                    line,
+                    problem: Err(e),
+                    reference: None,
+                },
+                Ok(v) => {
+                    let (problem, reference) = split_corpus_line(&v);
+                    Entry {
+                        line,
+                        problem: problem_file_from_value(problem).map_err(|e| e.on_line(line)),
+                        reference: reference.cloned(),
+                    }
+                }
+            }
+        })
+        .collect()
+}
+
+/// For a corpus line (an object with `problem` and no `contacts`), its problem and
+/// reference; otherwise the value itself and no reference.
+pub fn split_corpus_line(v: &Value) -> (&Value, Option<&Value>) {
+    match v.as_object() {
+        Some(o) if o.contains_key("problem") && !o.contains_key("contacts") => {
+            (&o["problem"], o.get("reference"))
+        }
+        _ => (v, None),
+    }
+}
+
+fn key(name: &str) -> Seg {
+    Seg::Key(name.to_string())
+}
+
+/// The JSON kind of a value, for messages.
+fn kind(v: &Value) -> &'static str {
+    match v {
+        Value::Null => "null",
+        Value::Bool(_) => "a boolean",
+        Value::Number(_) => "a number",
+        Value::String(_) => "a string",
+        Value::Array(_) => "an array",
+        Value::Object(_) => "an object",
+    }
+}
+
+/// `v` as an object whose keys are all in `allowed`.
+fn object<'a>(
+    v: &'a Value,
+    path: &[Seg],
+    allowed: &[&str],
+) -> Result<&'a Map<String, Value>, FormatError> {
+    let obj = v
+        .as_object()
+        .ok_or_else(|| FormatError::at(path, format!("must be a JSON object, got {}", kind(v))))?;
+    for k in obj.keys() {
+        if !allowed.contains(&k.as_str()) {
+            let mut p = path.to_vec();
+            p.push(key(k));
+            return Err(FormatError::at(
+                &p,
+                format!("unknown field (expected one of {})", allowed.join(", ")),
+            ));
+        }
+    }
+    Ok(obj)
+}
+
+fn required<'a>(
+    obj: &'a Map<String, Value>,
+    name: &str,
+    path: &[Seg],
+) -> Result<&'a Value, FormatError> {
+    obj.get(name).ok_or_else(|| {
+        let mut p = path.to_vec();
+        p.push(key(name));
+        FormatError::at(&p, "missing")
+    })
+}
+
+fn number(v: &Value, path: &[Seg]) -> Result<f64, FormatError> {
+    match v {
+        Value::Number(n) => n
+            .as_f64()
+            .ok_or_else(|| FormatError::at(path, "must be a finite number")),
+        Value::Null => Err(FormatError::at(
+            path,
+            "must be a finite number, got null (null stands for a non-finite number)",
+        )),
+        other => Err(FormatError::at(
+            path,
+            format!("must be a number, got {}", kind(other)),
+        )),
+    }
+}
+
+fn numbers<const N: usize>(v: &Value, path: &[Seg]) -> Result<[f64; N], FormatError> {
+    let a = v.as_array().ok_or_else(|| {
+        FormatError::at(
+            path,
+            format!("must be an array of {N} numbers, got {}", kind(v)),
+        )
+    })?;
+    if a.len() != N {
+        return Err(FormatError::at(
+            path,
+            format!("must have {N} numbers, got {}", a.len()),
+        ));
+    }
+    let mut out = [0.0; N];
+    let mut p = path.to_vec();
+    for (k, x) in a.iter().enumerate() {
+        p.push(Seg::Index(k));
+        out[k] = number(x, &p)?;
+        p.pop();
+    }
+    Ok(out)
+}
+
+fn objective_from_name(s: &str, path: &[Seg]) -> Result<fop::Objective, FormatError> {
+    fop::Objective::from_name(s).ok_or_else(|| {
+        let names: Vec<&str> = fop::Objective::ALL.iter().map(|o| o.name()).collect();
+        FormatError::at(
+            path,
+            format!(
+                "unknown objective \"{s}\" (expected one of {})",
+                names.join(", ")
+            ),
+        )
+    })
+}
+
+fn finite(x: f64, path: &[Seg]) -> Result<(), FormatError> {
+    if x.is_finite() {
+        Ok(())
+    } else {
+        Err(FormatError::at(path, format!("must be finite, got {x}")))
+    }
+}
+
+fn finite_all(v: &[f64], path: &[Seg]) -> Result<(), FormatError> {
+    for (k, &x) in v.iter().enumerate() {
+        if !x.is_finite() {
+            let mut p = path.to_vec();
+            p.push(Seg::Index(k));
+            return finite(x, &p);
+        }
+    }
+    Ok(())
+}
+
+fn positive(x: f64, path: &[Seg]) -> Result<(), FormatError> {
+    finite(x, path)?;
+    if x > 0.0 {
+        Ok(())
+    } else {
+        Err(FormatError::at(path, format!("must be positive, got {x}")))
+    }
+}
+
+fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// serde for `Option<fop::Objective>` as its file-format name.
+mod objective_name {
+    use serde::{Deserialize, Deserializer, Serializer, de::Error};
+
+    pub fn serialize<S: Serializer>(o: &Option<fop::Objective>, s: S) -> Result<S::Ok, S::Error> {
+        match o {
+            Some(o) => s.serialize_str(o.name()),
+            None => s.serialize_none(),
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(
+        d: D,
+    ) -> Result<Option<fop::Objective>, D::Error> {
+        let name = String::deserialize(d)?;
+        fop::Objective::from_name(&name)
+            .map(Some)
+            .ok_or_else(|| D::Error::custom(format!("unknown objective \"{name}\"")))
+    }
 }
