@@ -1,1 +1,328 @@
-fn main() {}
+//! `fopd`: the realtime grasp force optimization daemon.
+//!
+//! `fopd` (or `fopd run`) serves until SIGINT/SIGTERM with defaults or a TOML config and
+//! flags; `fopd demo` runs the daemon with a simulated 1 kHz controller; `fopd client` is a
+//! small load client used by the fault tests and scripts.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use clap::{Args, Parser, Subcommand};
+use fopd::config::{Config, ServerMode};
+use fopd::demo::{self, DemoOptions, Percentiles};
+use fopd::{Client, ClientOptions, WaitMode};
+
+#[derive(Parser)]
+#[command(
+    name = "fopd",
+    version,
+    about = "Realtime grasp force optimization daemon (iceoryx2, MCAP)"
+)]
+#[command(args_conflicts_with_subcommands = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Serve requests until SIGINT/SIGTERM (the default).
+    Run(RunArgs),
+    /// Start the daemon and a simulated 1 kHz controller, print latency, say where the log is.
+    Demo(DemoArgs),
+    /// A load client: register the demo grasp and stream solves (for tests and scripts).
+    Client(ClientArgs),
+}
+
+#[derive(Args, Default, Clone)]
+struct RunArgs {
+    /// TOML configuration file (every key optional).
+    #[arg(long, short)]
+    config: Option<PathBuf>,
+    /// iceoryx2 service prefix.
+    #[arg(long)]
+    service: Option<String>,
+    /// Server mode: busy (spin, lowest latency) or event (sleep on iceoryx2 events).
+    #[arg(long, value_parser = parse_mode)]
+    mode: Option<ServerMode>,
+    /// Maximum registered clients.
+    #[arg(long)]
+    max_clients: Option<usize>,
+    /// Maximum contacts per grasp (≤ 32).
+    #[arg(long)]
+    max_contacts: Option<usize>,
+    /// Default relative tolerance.
+    #[arg(long)]
+    rel_tol: Option<f64>,
+    /// Default absolute tolerance.
+    #[arg(long)]
+    abs_tol: Option<f64>,
+    /// MCAP log directory.
+    #[arg(long)]
+    log_dir: Option<PathBuf>,
+    /// Disable MCAP logging.
+    #[arg(long)]
+    no_log: bool,
+    /// Rotate MCAP files above this size (bytes).
+    #[arg(long)]
+    max_file_bytes: Option<u64>,
+    /// Pin the server thread to this CPU.
+    #[arg(long)]
+    server_cpu: Option<usize>,
+    /// Pin the MCAP writer thread to this CPU.
+    #[arg(long)]
+    writer_cpu: Option<usize>,
+}
+
+#[derive(Args)]
+struct DemoArgs {
+    /// Seconds to run the controller.
+    #[arg(long, default_value_t = 3.0)]
+    seconds: f64,
+    /// Server mode.
+    #[arg(long, value_parser = parse_mode, default_value = "busy")]
+    mode: ServerMode,
+    /// Where to write the MCAP file (default: <tmp>/fopd-demo).
+    #[arg(long)]
+    log_dir: Option<PathBuf>,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct ClientArgs {
+    /// Service prefix of the daemon.
+    #[arg(long, default_value = "fopd")]
+    service: String,
+    /// Number of solves (0 = until killed).
+    #[arg(long, default_value_t = 1000)]
+    count: u64,
+    /// Request rate.
+    #[arg(long, default_value_t = 1000.0)]
+    rate_hz: f64,
+    /// Wait mode: spin, yield or event.
+    #[arg(long, default_value = "event")]
+    wait: String,
+    /// Per-request timeout in milliseconds.
+    #[arg(long, default_value_t = 200)]
+    timeout_ms: u64,
+    /// Keep going after errors (counts them) instead of exiting.
+    #[arg(long)]
+    keep_going: bool,
+}
+
+fn parse_mode(s: &str) -> Result<ServerMode, String> {
+    ServerMode::from_name(s).ok_or_else(|| format!("unknown mode {s:?} (busy or event)"))
+}
+
+fn build_config(a: &RunArgs) -> Result<Config, String> {
+    let mut cfg = match &a.config {
+        Some(p) => Config::from_file(p).map_err(|e| e.to_string())?,
+        None => Config::default(),
+    };
+    if let Some(v) = &a.service {
+        cfg.service = v.clone();
+    }
+    if let Some(v) = a.mode {
+        cfg.mode = v;
+    }
+    if let Some(v) = a.max_clients {
+        cfg.max_clients = v;
+    }
+    if let Some(v) = a.max_contacts {
+        cfg.max_contacts = v;
+    }
+    if let Some(v) = a.rel_tol {
+        cfg.rel_tol = v;
+    }
+    if let Some(v) = a.abs_tol {
+        cfg.abs_tol = v;
+    }
+    if let Some(v) = &a.log_dir {
+        cfg.log_dir = Some(v.clone());
+    }
+    if a.no_log {
+        cfg.log_dir = None;
+    }
+    if let Some(v) = a.max_file_bytes {
+        cfg.max_file_bytes = v;
+    }
+    if a.server_cpu.is_some() {
+        cfg.server_cpu = a.server_cpu;
+    }
+    if a.writer_cpu.is_some() {
+        cfg.writer_cpu = a.writer_cpu;
+    }
+    cfg.validate().map_err(|e| e.to_string())?;
+    Ok(cfg)
+}
+
+fn run(a: &RunArgs) -> Result<(), String> {
+    let cfg = build_config(a)?;
+    let mut daemon = fopd::Daemon::new(cfg.clone()).map_err(|e| e.to_string())?;
+    let (tx, rx) = std::sync::mpsc::channel();
+    daemon.notify_ready(tx);
+    let printer = std::thread::spawn(move || {
+        if let Ok(Ok(_)) = rx.recv() {
+            eprintln!(
+                "fopd: serving {} ({:?} mode), log dir {}",
+                cfg.rpc_service(),
+                cfg.mode,
+                cfg.log_dir
+                    .as_ref()
+                    .map_or("<off>".to_string(), |d| d.display().to_string())
+            );
+        }
+    });
+    let summary = daemon.run().map_err(|e| e.to_string())?;
+    let _ = printer.join();
+    eprintln!(
+        "fopd: stopped after {} requests ({} solves, {} errors, {} dead clients reaped)",
+        summary.requests, summary.solves, summary.errors, summary.clients_reaped
+    );
+    if let Some(log) = &summary.log {
+        eprintln!(
+            "fopd: logged {} records, dropped {}, files: {}",
+            log.records,
+            log.dropped,
+            log.files
+                .iter()
+                .map(|f| f.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    println!(
+        "{}",
+        serde_json::to_string(&summary).map_err(|e| e.to_string())?
+    );
+    Ok(())
+}
+
+fn print_pct(label: &str, unit: &str, p: &Percentiles) {
+    println!(
+        "  {label:<22} p50 {:>8.2}  p90 {:>8.2}  p99 {:>8.2}  p99.9 {:>8.2}  max {:>8.2} {unit}",
+        p.p50, p.p90, p.p99, p.p999, p.max
+    );
+}
+
+fn demo_cmd(a: &DemoArgs) -> Result<(), String> {
+    let mut opts = DemoOptions {
+        seconds: a.seconds,
+        mode: a.mode,
+        ..DemoOptions::default()
+    };
+    if let Some(d) = &a.log_dir {
+        opts.log_dir = d.clone();
+    }
+    if !a.json {
+        println!(
+            "fopd demo: daemon ({:?} mode) + simulated {} Hz controller, {:.1} s, 3-finger grasp of a 0.5 kg box on a figure-eight",
+            opts.mode, opts.rate_hz, opts.seconds
+        );
+    }
+    let r = demo::run(&opts)?;
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?
+        );
+        return Ok(());
+    }
+    println!(
+        "  requests {}  lost {}  not optimal {}  peak F_max {:.2} N",
+        r.requests, r.lost, r.not_optimal, r.f_max_peak
+    );
+    print_pct("round trip", "µs", &r.round_trip_us);
+    print_pct("server solve time", "µs", &r.solve_us);
+    print_pct("Newton steps", "", &r.newton_steps);
+    println!("  MCAP: {} records, {} dropped", r.records, r.dropped);
+    for f in &r.files {
+        println!("  log file: {}", f.display());
+    }
+    println!("  (open it in Foxglove; `fop replay <file>` re-solves every request)");
+    if r.lost > 0 || r.dropped > 0 {
+        return Err(format!(
+            "{} lost requests, {} dropped records",
+            r.lost, r.dropped
+        ));
+    }
+    Ok(())
+}
+
+fn client_cmd(a: &ClientArgs) -> Result<(), String> {
+    let mut opts = ClientOptions::new(&a.service);
+    opts.wait = match a.wait.as_str() {
+        "spin" => WaitMode::Spin,
+        "yield" => WaitMode::Yield,
+        "event" => WaitMode::Event,
+        other => return Err(format!("unknown wait mode {other:?}")),
+    };
+    opts.timeout = Duration::from_millis(a.timeout_ms);
+    opts.connect_timeout = Duration::from_secs(20);
+    let mut client = Client::connect(opts).map_err(|e| e.to_string())?;
+    let grasp = demo::demo_grasp();
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        match client.register(&grasp, &fop::Settings::default()) {
+            Ok(_) => break,
+            Err(e) if a.keep_going && Instant::now() < deadline => {
+                eprintln!("fopd client: register failed ({e}), retrying");
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            Err(e) => return Err(e.to_string()),
+        }
+    }
+    println!("registered session {}", client.session());
+    let period = Duration::from_secs_f64(1.0 / a.rate_hz);
+    let start = Instant::now();
+    let (mut ok, mut failed) = (0u64, 0u64);
+    let mut k = 0u64;
+    while a.count == 0 || k < a.count {
+        let due = start + period * k as u32;
+        let now = Instant::now();
+        if due > now {
+            std::thread::sleep(due - now);
+        }
+        let w = demo::wrench_at(k as f64 / a.rate_hz);
+        match client.solve(w) {
+            Ok(r) if r.status() == Some(fop::Status::Optimal) => ok += 1,
+            Ok(_) => failed += 1,
+            Err(e) => {
+                failed += 1;
+                if !a.keep_going {
+                    return Err(format!("request {k}: {e}"));
+                }
+            }
+        }
+        k += 1;
+    }
+    println!(
+        "{}",
+        serde_json::json!({"ok": ok, "failed": failed, "reregistrations": client.reregistrations()})
+    );
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    // iceoryx2 warns on stderr that it uses its built-in defaults; that is intended here.
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        None => run(&cli.run),
+        Some(Command::Run(a)) => run(a),
+        Some(Command::Demo(a)) => demo_cmd(a),
+        Some(Command::Client(a)) => client_cmd(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("fopd: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
