@@ -1,1 +1,425 @@
-//! Placeholder, filled in later.
+//! `fop replay`: re-solve every request of an fopd MCAP log with the current library.
+//!
+//! Requests are replayed in log order with one solver per session, exactly as the daemon
+//! did (register builds a solver and solves once; each solve sets the wrench and solves
+//! warm-started), so the same library gives the same answers. Reported: every difference in
+//! protocol outcome or solver status, and every value difference beyond the tolerance, plus
+//! the distributions of Newton steps and solve time, logged versus replayed.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::demo::Percentiles;
+use crate::log::{LogError, LogRequest, LogResponse, TOPIC_REQUEST, TOPIC_RESPONSE, read_topic};
+
+/// Replay settings.
+#[derive(Clone, Debug)]
+pub struct ReplayOptions {
+    /// Allowed relative value difference (both answers are only certified to their own
+    /// tolerance, so the default is twice the solver's default `rel_tol`).
+    pub rel_tol: f64,
+    /// Allowed absolute value difference.
+    pub abs_tol: f64,
+    /// How many mismatches to list in full.
+    pub max_listed: usize,
+}
+
+impl Default for ReplayOptions {
+    fn default() -> Self {
+        ReplayOptions {
+            rel_tol: 2.0 * fop::Settings::default().rel_tol,
+            abs_tol: 1e-9,
+            max_listed: 20,
+        }
+    }
+}
+
+/// One difference between the log and the replay.
+#[derive(Clone, Debug, Serialize)]
+pub struct Mismatch {
+    /// Request id in the log.
+    pub id: u64,
+    /// Session.
+    pub session: u64,
+    /// Request kind.
+    pub kind: String,
+    /// What differs.
+    pub what: String,
+    /// Logged outcome (`code/status value`).
+    pub logged: String,
+    /// Replayed outcome.
+    pub replayed: String,
+}
+
+/// The replay report (also the `--json` output).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct ReplayReport {
+    /// Files read.
+    pub files: Vec<PathBuf>,
+    /// False if a file was cut off (crash): it was read up to its last complete chunk.
+    pub complete: bool,
+    /// Requests in the log.
+    pub requests: u64,
+    /// Requests with a logged response that were re-solved and compared.
+    pub compared: u64,
+    /// Requests answered at protocol level (unknown session, too many contacts, server
+    /// full, bad kind): nothing to re-solve, counted here.
+    pub protocol_only: u64,
+    /// Requests whose session was not in the log (file started mid-session) or had no
+    /// logged response.
+    pub unreplayable: u64,
+    /// Requests whose outcome differs.
+    pub mismatches: u64,
+    /// The first mismatches.
+    pub mismatch_list: Vec<Mismatch>,
+    /// Logged solver statuses.
+    pub statuses: BTreeMap<String, u64>,
+    /// Newton steps per solve, as logged.
+    pub newton_steps_logged: Percentiles,
+    /// Newton steps per solve, replayed.
+    pub newton_steps_replayed: Percentiles,
+    /// Histogram of replayed Newton steps.
+    pub newton_steps_histogram: BTreeMap<u32, u64>,
+    /// Server solve time as logged (µs).
+    pub solve_us_logged: Percentiles,
+    /// Solve time in this replay (µs).
+    pub solve_us_replayed: Percentiles,
+}
+
+/// Replay failure.
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    /// Reading the file failed.
+    #[error(transparent)]
+    Log(#[from] LogError),
+    /// A message is not a valid fopd log message.
+    #[error("{file}: bad {topic} message #{index}: {message}")]
+    Decode {
+        /// File.
+        file: PathBuf,
+        /// Topic.
+        topic: &'static str,
+        /// Message index in the topic.
+        index: usize,
+        /// Parser message.
+        message: String,
+    },
+    /// No fopd messages at all.
+    #[error("{0}: no fopd requests in this file")]
+    Empty(PathBuf),
+}
+
+fn decode<T: serde::de::DeserializeOwned>(
+    file: &Path,
+    topic: &'static str,
+    raw: &[Vec<u8>],
+) -> Result<Vec<T>, ReplayError> {
+    raw.iter()
+        .enumerate()
+        .map(|(index, b)| {
+            serde_json::from_slice(b).map_err(|e| ReplayError::Decode {
+                file: file.to_path_buf(),
+                topic,
+                index,
+                message: e.to_string(),
+            })
+        })
+        .collect()
+}
+
+fn outcome(code: &str, status: &str, value: f64) -> String {
+    if code == "ok" {
+        format!("{status} {value}")
+    } else {
+        code.to_string()
+    }
+}
+
+struct Replayer {
+    opts: ReplayOptions,
+    sessions: HashMap<u64, fop::Solver>,
+    report: ReplayReport,
+    steps_logged: Vec<f64>,
+    steps_new: Vec<f64>,
+    us_logged: Vec<f64>,
+    us_new: Vec<f64>,
+}
+
+impl Replayer {
+    fn mismatch(&mut self, q: &LogRequest, what: &str, logged: String, replayed: String) {
+        self.report.mismatches += 1;
+        if self.report.mismatch_list.len() < self.opts.max_listed {
+            self.report.mismatch_list.push(Mismatch {
+                id: q.id,
+                session: q.session,
+                kind: q.kind.clone(),
+                what: what.to_string(),
+                logged,
+                replayed,
+            });
+        }
+    }
+
+    /// Compares a fresh solve (or setup error) against the logged response.
+    fn compare(
+        &mut self,
+        q: &LogRequest,
+        r: &LogResponse,
+        new: Result<(fop::Solution, f64), fop::SetupError>,
+    ) {
+        self.report.compared += 1;
+        match new {
+            Err(e) => {
+                if r.code != "invalid" {
+                    self.mismatch(
+                        q,
+                        "code",
+                        outcome(&r.code, &r.status, r.value.0),
+                        format!("invalid: {e}"),
+                    );
+                } else if r.error.as_ref().and_then(|x| x.field.as_deref()) != Some(e.field.name())
+                {
+                    self.mismatch(
+                        q,
+                        "error field",
+                        format!("{:?}", r.error.as_ref().map(|x| &x.message)),
+                        e.to_string(),
+                    );
+                }
+            }
+            Ok((sol, us)) => {
+                self.steps_logged.push(f64::from(r.newton_steps));
+                self.steps_new.push(f64::from(sol.steps.total()));
+                *self
+                    .report
+                    .newton_steps_histogram
+                    .entry(sol.steps.total())
+                    .or_default() += 1;
+                self.us_logged.push(r.solve_ns as f64 / 1e3);
+                self.us_new.push(us);
+                let new_out = outcome("ok", sol.status.name(), sol.value);
+                if r.code != "ok" {
+                    self.mismatch(q, "code", outcome(&r.code, &r.status, r.value.0), new_out);
+                } else if r.status != sol.status.name() {
+                    self.mismatch(q, "status", outcome(&r.code, &r.status, r.value.0), new_out);
+                } else if sol.status.has_feasible_forces() || sol.value.is_finite() {
+                    let (a, b) = (r.value.0, sol.value);
+                    let tol = self.opts.rel_tol * a.abs().max(b.abs()) + self.opts.abs_tol;
+                    if !((a - b).abs() <= tol || (a == b)) {
+                        self.mismatch(q, "value", outcome(&r.code, &r.status, a), new_out);
+                    }
+                }
+            }
+        }
+    }
+
+    fn register(&mut self, q: &LogRequest, r: Option<&LogResponse>) {
+        let Some(g) = &q.grasp else {
+            self.report.unreplayable += 1;
+            return;
+        };
+        if q.carried_over {
+            // A registration repeated at the start of a rotated file: only needed when this
+            // file is replayed on its own.
+            let Some(session) = Some(q.session).filter(|s| !self.sessions.contains_key(s)) else {
+                return;
+            };
+            if let Ok(s) = build(g, q) {
+                self.sessions.insert(session, s);
+            }
+            return;
+        }
+        let Some(r) = r else {
+            self.report.unreplayable += 1;
+            return;
+        };
+        if !matches!(r.code.as_str(), "ok" | "invalid") {
+            self.report.protocol_only += 1;
+            return;
+        }
+        let built = build(g, q);
+        match built {
+            Err(e) => self.compare(q, r, Err(e)),
+            Ok(mut solver) => {
+                let t = Instant::now();
+                let sol = solver.solve().clone();
+                let us = t.elapsed().as_secs_f64() * 1e6;
+                self.compare(q, r, Ok((sol, us)));
+                if r.code == "ok" {
+                    self.sessions.insert(r.session, solver);
+                }
+            }
+        }
+    }
+
+    fn solve(&mut self, q: &LogRequest, r: Option<&LogResponse>) {
+        let Some(r) = r else {
+            self.report.unreplayable += 1;
+            return;
+        };
+        if !matches!(r.code.as_str(), "ok" | "invalid") {
+            self.report.protocol_only += 1;
+            return;
+        }
+        let Some(mut solver) = self.sessions.remove(&q.session) else {
+            self.report.unreplayable += 1;
+            return;
+        };
+        let w = q.wrench.map(|n| n.0);
+        let res = match solver.set_wrench(w) {
+            Err(e) => Err(e),
+            Ok(()) => {
+                let t = Instant::now();
+                let sol = solver.solve().clone();
+                Ok((sol, t.elapsed().as_secs_f64() * 1e6))
+            }
+        };
+        self.compare(q, r, res);
+        self.sessions.insert(q.session, solver);
+    }
+}
+
+/// The library problem and settings of a logged grasp (`q.wrench` is the register wrench).
+fn build(g: &crate::log::LogGrasp, q: &LogRequest) -> Result<fop::Solver, fop::SetupError> {
+    let objective = fop::Objective::from_name(&g.objective).ok_or(fop::SetupError {
+        contact: None,
+        field: fop::Field::Setting,
+        reason: "unknown objective",
+    })?;
+    let problem = fop::Problem {
+        contacts: g.contacts.iter().map(|c| c.to_contact()).collect(),
+        wrench: q.wrench.map(|n| n.0),
+        objective,
+    };
+    let s = &g.settings;
+    let settings = fop::Settings {
+        rel_tol: s.rel_tol.0,
+        abs_tol: s.abs_tol.0,
+        max_newton_steps: s.max_newton_steps,
+        warm_start: s.warm_start,
+        upper_target: s.upper_target.map(|n| n.0),
+        lower_target: s.lower_target.map(|n| n.0),
+        ..fop::Settings::default()
+    };
+    fop::Solver::new(&problem, settings)
+}
+
+/// Replays the files in order (rotated files of one run: pass them oldest first).
+pub fn replay_files(paths: &[PathBuf], opts: &ReplayOptions) -> Result<ReplayReport, ReplayError> {
+    let mut rp = Replayer {
+        opts: opts.clone(),
+        sessions: HashMap::new(),
+        report: ReplayReport {
+            complete: true,
+            ..ReplayReport::default()
+        },
+        steps_logged: Vec::new(),
+        steps_new: Vec::new(),
+        us_logged: Vec::new(),
+        us_new: Vec::new(),
+    };
+    for path in paths {
+        let (raw_q, c1) = read_topic(path, TOPIC_REQUEST)?;
+        let (raw_r, c2) = read_topic(path, TOPIC_RESPONSE)?;
+        rp.report.complete &= c1 && c2;
+        if raw_q.is_empty() {
+            return Err(ReplayError::Empty(path.clone()));
+        }
+        let reqs: Vec<LogRequest> = decode(path, TOPIC_REQUEST, &raw_q)?;
+        let resps: Vec<LogResponse> = decode(path, TOPIC_RESPONSE, &raw_r)?;
+        let by_id: HashMap<u64, &LogResponse> = resps.iter().map(|r| (r.id, r)).collect();
+        for r in &resps {
+            *rp.report
+                .statuses
+                .entry(if r.code == "ok" {
+                    r.status.clone()
+                } else {
+                    r.code.clone()
+                })
+                .or_default() += 1;
+        }
+        for q in &reqs {
+            let r = by_id.get(&q.id).copied();
+            if !q.carried_over {
+                rp.report.requests += 1;
+            }
+            match q.kind.as_str() {
+                "register" => rp.register(q, r),
+                "solve" => rp.solve(q, r),
+                "unregister" => {
+                    rp.sessions.remove(&q.session);
+                    rp.report.protocol_only += 1;
+                }
+                _ => rp.report.protocol_only += 1,
+            }
+        }
+        rp.report.files.push(path.clone());
+    }
+    rp.report.newton_steps_logged = Percentiles::of(&mut rp.steps_logged);
+    rp.report.newton_steps_replayed = Percentiles::of(&mut rp.steps_new);
+    rp.report.solve_us_logged = Percentiles::of(&mut rp.us_logged);
+    rp.report.solve_us_replayed = Percentiles::of(&mut rp.us_new);
+    Ok(rp.report)
+}
+
+/// The human-readable report.
+pub fn format_report(r: &ReplayReport) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    for f in &r.files {
+        let _ = writeln!(s, "file: {}", f.display());
+    }
+    if !r.complete {
+        let _ = writeln!(
+            s,
+            "note: a file was cut off (crash?); read up to its last complete chunk"
+        );
+    }
+    let _ = writeln!(
+        s,
+        "requests {}  compared {}  protocol-only {}  unreplayable {}  mismatches {}",
+        r.requests, r.compared, r.protocol_only, r.unreplayable, r.mismatches
+    );
+    let st: Vec<String> = r.statuses.iter().map(|(k, v)| format!("{k} {v}")).collect();
+    let _ = writeln!(s, "logged outcomes: {}", st.join(", "));
+    let p = |label: &str, unit: &str, p: &Percentiles, s: &mut String| {
+        let _ = writeln!(
+            s,
+            "{label:<24} p50 {:>8.2}  p90 {:>8.2}  p99 {:>8.2}  p99.9 {:>8.2}  max {:>8.2} {unit}",
+            p.p50, p.p90, p.p99, p.p999, p.max
+        );
+    };
+    p("Newton steps (logged)", "", &r.newton_steps_logged, &mut s);
+    p(
+        "Newton steps (replayed)",
+        "",
+        &r.newton_steps_replayed,
+        &mut s,
+    );
+    p("solve time (logged)", "µs", &r.solve_us_logged, &mut s);
+    p("solve time (replayed)", "µs", &r.solve_us_replayed, &mut s);
+    let h: Vec<String> = r
+        .newton_steps_histogram
+        .iter()
+        .map(|(k, v)| format!("{k}:{v}"))
+        .collect();
+    let _ = writeln!(s, "Newton step histogram (steps:count): {}", h.join(" "));
+    for m in &r.mismatch_list {
+        let _ = writeln!(
+            s,
+            "MISMATCH id {} session {} {} ({}): logged {} / replayed {}",
+            m.id, m.session, m.kind, m.what, m.logged, m.replayed
+        );
+    }
+    if r.mismatches as usize > r.mismatch_list.len() {
+        let _ = writeln!(
+            s,
+            "... {} more",
+            r.mismatches as usize - r.mismatch_list.len()
+        );
+    }
+    s
+}
