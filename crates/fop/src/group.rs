@@ -53,6 +53,8 @@ pub(crate) struct Reduced {
     pub ztrho: f64,
     pub gs: f64,
     pub hss: f64,
+    /// Σ of the blocks' Schur complements ∂²/∂s² − qᵀH⁻¹q (shared scalar).
+    pub sigma: f64,
     pub af: Vector6<f64>,
     pub res2: f64,
     /// Σ of the blocks' t·c + φ.
@@ -69,6 +71,7 @@ impl Reduced {
             ztrho: 0.0,
             gs: 0.0,
             hss: 0.0,
+            sigma: 0.0,
             af: Vector6::zeros(),
             res2: 0.0,
             value: 0.0,
@@ -124,7 +127,7 @@ pub(crate) struct Values {
 
 /// Lower-triangular Cholesky factor of a small SPD matrix, or None if it is not SPD.
 #[inline(always)]
-fn cholesky<const D: usize>(m: &SMatrix<f64, D, D>) -> Option<SMatrix<f64, D, D>> {
+pub(crate) fn cholesky<const D: usize>(m: &SMatrix<f64, D, D>) -> Option<SMatrix<f64, D, D>> {
     let mut l = SMatrix::<f64, D, D>::zeros();
     for j in 0..D {
         let mut d = m[(j, j)];
@@ -150,7 +153,10 @@ fn cholesky<const D: usize>(m: &SMatrix<f64, D, D>) -> Option<SMatrix<f64, D, D>
 
 /// Solves L y = b in place for every column of b.
 #[inline(always)]
-fn forward<const D: usize, const C: usize>(l: &SMatrix<f64, D, D>, b: &mut SMatrix<f64, D, C>) {
+pub(crate) fn forward<const D: usize, const C: usize>(
+    l: &SMatrix<f64, D, D>,
+    b: &mut SMatrix<f64, D, C>,
+) {
     for c in 0..C {
         for i in 0..D {
             let mut s = b[(i, c)];
@@ -415,10 +421,12 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
                 let mut z = SMatrix::<f64, D, 1>::from(d.q);
                 forward(&l, &mut z);
                 acc.s21 += xt * z;
-                acc.ztz += z.norm_squared();
+                let ztz = z.norm_squared();
+                acc.ztz += ztz;
                 acc.ztrho += z.dot(&rho);
                 acc.gs += d.gs;
                 acc.hss += d.hss;
+                acc.sigma += K::schur(&d, f, s).unwrap_or(d.hss - ztz);
                 sc.z = z;
             }
             acc.af += a * f;
@@ -486,19 +494,44 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         s
     }
 
-    /// Σ of the blocks' t·c + φ at x + γ dx, or None outside the domain.
-    pub fn trial_value<K: Mode>(&self, gamma: f64, s: f64, t: f64) -> Option<f64> {
+    /// Σ of the blocks' ψ(x + γdx) − ψ(x) (the step must stay inside: γ < max_step).
+    pub fn value_change<K: Mode>(&self, gamma: f64, s: f64, ds: f64, t: f64) -> f64 {
         let mut v = 0.0;
         for i in 0..self.len() {
             let sc = &self.scratch[i];
-            let f = self.f[i] + sc.df * gamma;
-            let u = self.u[i] + sc.du * gamma;
-            if !K::interior(&self.cones[i], &self.bounds[i], &f, u, s) {
-                return None;
-            }
-            v += K::value(&self.cones[i], &self.bounds[i], &f, u, s, t);
+            v += K::value_change(
+                &self.cones[i],
+                &self.bounds[i],
+                &self.f[i],
+                &sc.df,
+                self.u[i],
+                sc.du,
+                s,
+                ds,
+                t,
+                gamma,
+            );
         }
-        Some(v)
+        v
+    }
+
+    /// Longest step along the current direction that keeps every block strictly feasible.
+    pub fn max_step<K: Mode>(&self, s: f64, ds: f64) -> f64 {
+        let mut g = f64::INFINITY;
+        for i in 0..self.len() {
+            let sc = &self.scratch[i];
+            g = g.min(K::max_step(
+                &self.cones[i],
+                &self.bounds[i],
+                &self.f[i],
+                &sc.df,
+                self.u[i],
+                sc.du,
+                s,
+                ds,
+            ));
+        }
+        g
     }
 
     /// Moves to x + γ dx.

@@ -40,6 +40,8 @@ pub(crate) struct BlockDerivs<const D: usize> {
     pub hfu: SVector<f64, D>,
     /// ∂²/∂u².
     pub huu: f64,
+    /// The cone and bound part of ∇²_ff alone (filled where [`Mode::schur`] needs it).
+    pub hc: SMatrix<f64, D, D>,
 }
 
 impl<const D: usize> BlockDerivs<D> {
@@ -54,6 +56,7 @@ impl<const D: usize> BlockDerivs<D> {
             gu: 0.0,
             hfu: SVector::zeros(),
             huu: 0.0,
+            hc: SMatrix::zeros(),
         }
     }
 }
@@ -141,6 +144,48 @@ pub(crate) trait Mode {
     /// Gradient and Hessian of the shared scalar's own terms (t·s and its barriers).
     fn shared_terms(s: f64, t: f64) -> (f64, f64);
 
+    /// This block's contribution to the Schur complement of the shared scalar,
+    /// ∂²/∂s² − qᵀH⁻¹q, computed without cancellation; None to use the plain difference.
+    #[inline(always)]
+    fn schur<const D: usize>(_d: &BlockDerivs<D>, _f: &SVector<f64, D>, _s: f64) -> Option<f64> {
+        None
+    }
+
+    /// Longest step along (df, du, ds) that stays strictly inside this block's domain.
+    #[allow(clippy::too_many_arguments)]
+    fn max_step<C: ContactModel<D>, const D: usize>(
+        cone: &C,
+        bounds: &Bounds,
+        f: &SVector<f64, D>,
+        df: &SVector<f64, D>,
+        u: f64,
+        du: f64,
+        s: f64,
+        ds: f64,
+    ) -> f64;
+
+    /// Longest step the shared scalar's own domain allows.
+    fn shared_max_step(s: f64, ds: f64) -> f64;
+
+    /// ψ(x + γdx) − ψ(x) for this block, computed from the slacks' relative changes so that
+    /// it stays accurate when ψ itself is huge (large t) and the change is tiny.
+    #[allow(clippy::too_many_arguments)]
+    fn value_change<C: ContactModel<D>, const D: usize>(
+        cone: &C,
+        bounds: &Bounds,
+        f: &SVector<f64, D>,
+        df: &SVector<f64, D>,
+        u: f64,
+        du: f64,
+        s: f64,
+        ds: f64,
+        t: f64,
+        gamma: f64,
+    ) -> f64;
+
+    /// The shared scalar's own part of ψ(x + γdx) − ψ(x).
+    fn shared_value_change(s: f64, ds: f64, t: f64, gamma: f64) -> f64;
+
     /// Is the shared scalar inside its own domain?
     fn shared_interior(s: f64) -> bool;
 }
@@ -188,6 +233,136 @@ fn epigraph<const D: usize>(
     let gs = -a * big_f;
     let hss = 0.5 * a * a * (big_f * big_f + nf2);
     (g, h, q, gs, hss)
+}
+
+/// Smallest γ > 0 with c0 + 2bγ + aγ² = 0, given c0 > 0 (+∞ if none): where a quadratic
+/// slack, positive now, first vanishes along the step.
+#[inline(always)]
+pub(crate) fn first_root(c0: f64, b: f64, a: f64) -> f64 {
+    let disc = b * b - a * c0;
+    if disc < 0.0 {
+        return f64::INFINITY;
+    }
+    let q = -(b + b.signum() * disc.sqrt());
+    let mut best = f64::INFINITY;
+    if a != 0.0 {
+        let r = q / a;
+        if r > 0.0 {
+            best = r;
+        }
+    }
+    if q != 0.0 {
+        let r = c0 / q;
+        if r > 0.0 && r < best {
+            best = r;
+        }
+    }
+    best
+}
+
+/// Smallest γ > 0 with g0 + γ g1 = 0, given g0 > 0.
+#[inline(always)]
+fn linear_root(g0: f64, g1: f64) -> f64 {
+    if g1 < 0.0 { -g0 / g1 } else { f64::INFINITY }
+}
+
+/// Longest step keeping the (shifted) cone and bounds strictly feasible.
+#[inline(always)]
+fn base_max_step<C: ContactModel<D>, const D: usize>(
+    cone: &C,
+    b: &Bounds,
+    fc: &SVector<f64, D>,
+    dfc: &SVector<f64, D>,
+    fz: f64,
+    dfz: f64,
+    shift: f64,
+    dshift: f64,
+) -> f64 {
+    let p = cone.quad();
+    let pf = p.component_mul(fc);
+    let mut g = first_root(pf.dot(fc), pf.dot(dfc), p.component_mul(dfc).dot(dfc));
+    if b.max.is_finite() {
+        g = g.min(linear_root(b.max - fz + shift, dshift - dfz));
+    }
+    if b.min.is_finite() {
+        g = g.min(linear_root(fz - b.min + shift, dfz + dshift));
+    }
+    g
+}
+
+/// Longest step keeping F² − ‖f‖² > 0 (the Lorentz cone of the epigraph).
+#[inline(always)]
+fn epigraph_max_step<const D: usize>(
+    f: &SVector<f64, D>,
+    df: &SVector<f64, D>,
+    big_f: f64,
+    dbig_f: f64,
+) -> f64 {
+    first_root(
+        big_f * big_f - f.norm_squared(),
+        big_f * dbig_f - f.dot(df),
+        dbig_f * dbig_f - df.norm_squared(),
+    )
+}
+
+/// −log(slack(γ)/slack(0)) for slack(γ) = s0 + γ s1 + γ² s2, without cancellation.
+#[inline(always)]
+fn log_change(s0: f64, s1: f64, s2: f64, gamma: f64) -> f64 {
+    -((gamma * (s1 + gamma * s2)) / s0).ln_1p()
+}
+
+/// Change of the (shifted) cone and bound barriers along a step.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn base_change<C: ContactModel<D>, const D: usize>(
+    cone: &C,
+    b: &Bounds,
+    fc: &SVector<f64, D>,
+    dfc: &SVector<f64, D>,
+    fz: f64,
+    dfz: f64,
+    shift: f64,
+    dshift: f64,
+    gamma: f64,
+) -> f64 {
+    let p = cone.quad();
+    let pf = p.component_mul(fc);
+    let mut v = log_change(
+        pf.dot(fc),
+        2.0 * pf.dot(dfc),
+        p.component_mul(dfc).dot(dfc),
+        gamma,
+    );
+    if b.max.is_finite() {
+        v += log_change(b.max - fz + shift, dshift - dfz, 0.0, gamma);
+    }
+    if b.min.is_finite() {
+        v += log_change(fz - b.min + shift, dfz + dshift, 0.0, gamma);
+    }
+    v
+}
+
+/// Change of −log(F² − ‖f‖²) along a step.
+#[inline(always)]
+fn epigraph_change<const D: usize>(
+    f: &SVector<f64, D>,
+    df: &SVector<f64, D>,
+    big_f: f64,
+    dbig_f: f64,
+    gamma: f64,
+) -> f64 {
+    log_change(
+        big_f * big_f - f.norm_squared(),
+        2.0 * (big_f * dbig_f - f.dot(df)),
+        dbig_f * dbig_f - df.norm_squared(),
+        gamma,
+    )
+}
+
+/// Change of ‖f‖² along a step.
+#[inline(always)]
+fn square_change<const D: usize>(f: &SVector<f64, D>, df: &SVector<f64, D>, gamma: f64) -> f64 {
+    gamma * (2.0 * f.dot(df) + gamma * df.norm_squared())
 }
 
 /// −log of the cone and (shifted) bound slacks.
@@ -309,6 +484,55 @@ impl Mode for PhaseOne {
     }
 
     #[inline(always)]
+    fn max_step<C: ContactModel<D>, const D: usize>(
+        cone: &C,
+        b: &Bounds,
+        f: &SVector<f64, D>,
+        df: &SVector<f64, D>,
+        _u: f64,
+        _du: f64,
+        s: f64,
+        ds: f64,
+    ) -> f64 {
+        let mut fc = *f;
+        fc[NORMAL] += s;
+        let mut dfc = *df;
+        dfc[NORMAL] += ds;
+        base_max_step(cone, b, &fc, &dfc, f[NORMAL], df[NORMAL], s, ds)
+    }
+
+    #[inline(always)]
+    fn shared_max_step(s: f64, ds: f64) -> f64 {
+        linear_root(s + 1.0, ds)
+    }
+
+    #[inline(always)]
+    fn value_change<C: ContactModel<D>, const D: usize>(
+        cone: &C,
+        b: &Bounds,
+        f: &SVector<f64, D>,
+        df: &SVector<f64, D>,
+        _u: f64,
+        _du: f64,
+        s: f64,
+        ds: f64,
+        t: f64,
+        gamma: f64,
+    ) -> f64 {
+        let mut fc = *f;
+        fc[NORMAL] += s;
+        let mut dfc = *df;
+        dfc[NORMAL] += ds;
+        base_change(cone, b, &fc, &dfc, f[NORMAL], df[NORMAL], s, ds, gamma)
+            + phase1_reg(t) * square_change(f, df, gamma)
+    }
+
+    #[inline(always)]
+    fn shared_value_change(s: f64, ds: f64, t: f64, gamma: f64) -> f64 {
+        t * gamma * ds + log_change(s + 1.0, ds, 0.0, gamma)
+    }
+
+    #[inline(always)]
     fn shared_terms(s: f64, t: f64) -> (f64, f64) {
         let m = 1.0 / (s + 1.0);
         (t - m, m * m)
@@ -352,6 +576,7 @@ impl Mode for MaxForce {
         let mut d = BlockDerivs::zero();
         add_cone(cone, f, &mut d);
         add_bounds(b, f[NORMAL], &mut d);
+        d.hc = d.h;
         let (g, h, q, gs, hss) = epigraph(f, s);
         d.g += g;
         d.h += h;
@@ -376,6 +601,69 @@ impl Mode for MaxForce {
     #[inline(always)]
     fn shared_value(s: f64, t: f64) -> f64 {
         t * s
+    }
+
+    #[inline(always)]
+    fn max_step<C: ContactModel<D>, const D: usize>(
+        cone: &C,
+        b: &Bounds,
+        f: &SVector<f64, D>,
+        df: &SVector<f64, D>,
+        _u: f64,
+        _du: f64,
+        s: f64,
+        ds: f64,
+    ) -> f64 {
+        base_max_step(cone, b, f, df, f[NORMAL], df[NORMAL], 0.0, 0.0)
+            .min(epigraph_max_step(f, df, s, ds))
+    }
+
+    #[inline(always)]
+    fn shared_max_step(_s: f64, _ds: f64) -> f64 {
+        f64::INFINITY
+    }
+
+    #[inline(always)]
+    fn value_change<C: ContactModel<D>, const D: usize>(
+        cone: &C,
+        b: &Bounds,
+        f: &SVector<f64, D>,
+        df: &SVector<f64, D>,
+        _u: f64,
+        _du: f64,
+        s: f64,
+        ds: f64,
+        _t: f64,
+        gamma: f64,
+    ) -> f64 {
+        base_change(cone, b, f, df, f[NORMAL], df[NORMAL], 0.0, 0.0, gamma)
+            + epigraph_change(f, df, s, ds, gamma)
+    }
+
+    #[inline(always)]
+    fn shared_value_change(_s: f64, ds: f64, t: f64, gamma: f64) -> f64 {
+        t * gamma * ds
+    }
+
+    /// At an active contact F ≈ ‖f‖ and ∂²/∂F² ≈ qᵀH⁻¹q ≈ t²F², so their difference
+    /// cancels catastrophically at high accuracy. With a = 2/(F² − ‖f‖²), H₀ = H_c + aI
+    /// (H_c the cone and bound Hessian), φ = fᵀH₀⁻¹f and ψ = fᵀH₀⁻¹H_c f ≥ 0,
+    /// Sherman–Morrison gives the same quantity as a(1 + aψ)/(1 + a²φ): no subtraction.
+    #[inline(always)]
+    fn schur<const D: usize>(d: &BlockDerivs<D>, f: &SVector<f64, D>, s: f64) -> Option<f64> {
+        let a = 2.0 / (s * s - f.norm_squared());
+        let mut h0 = d.hc;
+        for k in 0..D {
+            h0[(k, k)] += a;
+        }
+        let l = crate::group::cholesky(&h0)?;
+        let mut x = SMatrix::<f64, D, 1>::from(*f);
+        crate::group::forward(&l, &mut x);
+        let mut y = SMatrix::<f64, D, 1>::from(d.hc * f);
+        crate::group::forward(&l, &mut y);
+        let phi = x.norm_squared();
+        let psi = x.dot(&y).max(0.0);
+        Some(a * (1.0 + a * psi) / (1.0 + a * a * phi))
     }
 
     #[inline(always)]
@@ -446,6 +734,48 @@ impl Mode for MaxNormal {
     #[inline(always)]
     fn shared_value(s: f64, t: f64) -> f64 {
         t * s
+    }
+
+    #[inline(always)]
+    fn max_step<C: ContactModel<D>, const D: usize>(
+        cone: &C,
+        b: &Bounds,
+        f: &SVector<f64, D>,
+        df: &SVector<f64, D>,
+        _u: f64,
+        _du: f64,
+        s: f64,
+        ds: f64,
+    ) -> f64 {
+        base_max_step(cone, b, f, df, f[NORMAL], df[NORMAL], 0.0, 0.0)
+            .min(linear_root(s - f[NORMAL], ds - df[NORMAL]))
+    }
+
+    #[inline(always)]
+    fn shared_max_step(_s: f64, _ds: f64) -> f64 {
+        f64::INFINITY
+    }
+
+    #[inline(always)]
+    fn value_change<C: ContactModel<D>, const D: usize>(
+        cone: &C,
+        b: &Bounds,
+        f: &SVector<f64, D>,
+        df: &SVector<f64, D>,
+        _u: f64,
+        _du: f64,
+        s: f64,
+        ds: f64,
+        _t: f64,
+        gamma: f64,
+    ) -> f64 {
+        base_change(cone, b, f, df, f[NORMAL], df[NORMAL], 0.0, 0.0, gamma)
+            + log_change(s - f[NORMAL], ds - df[NORMAL], 0.0, gamma)
+    }
+
+    #[inline(always)]
+    fn shared_value_change(_s: f64, ds: f64, t: f64, gamma: f64) -> f64 {
+        t * gamma * ds
     }
 
     #[inline(always)]
@@ -521,6 +851,49 @@ impl Mode for SumForce {
     }
 
     #[inline(always)]
+    fn max_step<C: ContactModel<D>, const D: usize>(
+        cone: &C,
+        b: &Bounds,
+        f: &SVector<f64, D>,
+        df: &SVector<f64, D>,
+        u: f64,
+        du: f64,
+        _s: f64,
+        _ds: f64,
+    ) -> f64 {
+        base_max_step(cone, b, f, df, f[NORMAL], df[NORMAL], 0.0, 0.0)
+            .min(epigraph_max_step(f, df, u, du))
+    }
+
+    #[inline(always)]
+    fn shared_max_step(_s: f64, _ds: f64) -> f64 {
+        f64::INFINITY
+    }
+
+    #[inline(always)]
+    fn value_change<C: ContactModel<D>, const D: usize>(
+        cone: &C,
+        b: &Bounds,
+        f: &SVector<f64, D>,
+        df: &SVector<f64, D>,
+        u: f64,
+        du: f64,
+        _s: f64,
+        _ds: f64,
+        t: f64,
+        gamma: f64,
+    ) -> f64 {
+        base_change(cone, b, f, df, f[NORMAL], df[NORMAL], 0.0, 0.0, gamma)
+            + epigraph_change(f, df, u, du, gamma)
+            + t * gamma * du
+    }
+
+    #[inline(always)]
+    fn shared_value_change(_s: f64, _ds: f64, _t: f64, _gamma: f64) -> f64 {
+        0.0
+    }
+
+    #[inline(always)]
     fn shared_terms(_s: f64, _t: f64) -> (f64, f64) {
         (0.0, 1.0)
     }
@@ -584,6 +957,47 @@ impl Mode for SumSquares {
 
     #[inline(always)]
     fn shared_value(_s: f64, _t: f64) -> f64 {
+        0.0
+    }
+
+    #[inline(always)]
+    fn max_step<C: ContactModel<D>, const D: usize>(
+        cone: &C,
+        b: &Bounds,
+        f: &SVector<f64, D>,
+        df: &SVector<f64, D>,
+        _u: f64,
+        _du: f64,
+        _s: f64,
+        _ds: f64,
+    ) -> f64 {
+        base_max_step(cone, b, f, df, f[NORMAL], df[NORMAL], 0.0, 0.0)
+    }
+
+    #[inline(always)]
+    fn shared_max_step(_s: f64, _ds: f64) -> f64 {
+        f64::INFINITY
+    }
+
+    #[inline(always)]
+    fn value_change<C: ContactModel<D>, const D: usize>(
+        cone: &C,
+        b: &Bounds,
+        f: &SVector<f64, D>,
+        df: &SVector<f64, D>,
+        _u: f64,
+        _du: f64,
+        _s: f64,
+        _ds: f64,
+        t: f64,
+        gamma: f64,
+    ) -> f64 {
+        base_change(cone, b, f, df, f[NORMAL], df[NORMAL], 0.0, 0.0, gamma)
+            + t * square_change(f, df, gamma)
+    }
+
+    #[inline(always)]
+    fn shared_value_change(_s: f64, _ds: f64, _t: f64, _gamma: f64) -> f64 {
         0.0
     }
 

@@ -16,6 +16,15 @@ use crate::problem::{
 use crate::settings::Settings;
 use crate::solution::{Solution, Status, Steps};
 
+/// Fraction of the longest feasible step a line search starts from.
+const FRACTION_TO_BOUNDARY: f64 = 0.9;
+/// Phase II's first t aims at a central point this fraction of the start value from optimal.
+const PHASE2_START_GAP: f64 = 0.1;
+/// Newton decrement² below which phase II counts as centred and t grows.
+const CENTERED: f64 = 10.0;
+/// Factor by which phase II's t grows once centred (capped at the target t).
+const T_GROWTH: f64 = 30.0;
+
 /// Fraction of the target gap the central point of the final t leaves (§VI-A η).
 const ETA: f64 = 0.8;
 /// Line search: sufficient residual decrease α and backtracking factor β (§IV-C).
@@ -34,6 +43,8 @@ const PHASE1_T_GROWTH: f64 = 8.0;
 const PHASE1_GAP_MIN: f64 = 1e-10;
 /// Initial phase I barrier parameter t, relative to Θ₁.
 const PHASE1_T0: f64 = 1.0;
+/// Newton decrement² below which a full step is taken without testing the decrease.
+const NEWTON_FULL_STEP: f64 = 0.1;
 /// Newton decrement² below which a fixed-t subproblem counts as converged.
 const DECREMENT_TOL: f64 = 1e-6;
 
@@ -113,6 +124,8 @@ pub struct Solver {
     scale: f64,
     has_min_bounds: bool,
     it: Iterate,
+    /// Best lower bound proved during this solve (internal units).
+    best_bound: f64,
     warm: Option<WarmState>,
     solution: Solution,
 }
@@ -183,6 +196,7 @@ impl Solver {
                 s: 0.0,
                 t: 1.0,
             },
+            best_bound: 0.0,
             warm: None,
             solution: Solution::new(&dims),
         };
@@ -405,6 +419,7 @@ impl Solver {
     fn solve_inner(&mut self, warm: bool) -> &Solution {
         self.solution.steps = Steps::default();
         self.solution.warm_started = false;
+        self.best_bound = 0.0;
         let status = self.run(warm);
         self.finish(status);
         &self.solution
@@ -505,7 +520,7 @@ impl Solver {
         self.it.nu = Vector6::zeros();
         let p = self.current_value();
         let theta = self.theta();
-        let target = self.target_gap(p);
+        let target = self.target_gap(p).max(PHASE2_START_GAP * p);
         self.it.t = theta / (ETA * target);
     }
 
@@ -590,7 +605,13 @@ impl Solver {
     fn direction<K: Mode>(&mut self, acc: &Reduced) -> Option<Direction> {
         let rp = acc.af + self.w;
         let rs = if K::SHARED { acc.gs } else { 0.0 };
-        let s11 = acc.hss - acc.ztz;
+        // Schur complement of the shared scalar: its own terms plus the blocks' (each
+        // computed stably where the mode knows how). Positive in exact arithmetic.
+        let s11 = if K::SHARED {
+            K::shared_terms(self.it.s, self.it.t).1 + acc.sigma
+        } else {
+            1.0
+        };
         if !(s11 > 0.0) {
             return None;
         }
@@ -621,34 +642,30 @@ impl Solver {
     /// Backtracking line search and step. From a point satisfying equilibrium, the feasible
     /// Newton method: Armijo on t·c + φ, and ν jumps to its Newton estimate. Otherwise the
     /// infeasible-start method of §IV-C: the residual norm must fall by (1 − αγ).
-    fn line_search<K: Mode>(
-        &mut self,
-        dir: &Direction,
-        acc: &Reduced,
-        r0: f64,
-        feasible: bool,
-    ) -> Option<f64> {
+    fn line_search<K: Mode>(&mut self, dir: &Direction, r0: f64, feasible: bool) -> Option<f64> {
         let Iterate { nu, s, t } = self.it;
         let Direction { dnu, ds, slope } = *dir;
-        let mut gamma = 1.0;
+        // Fraction to the boundary: never aim past 99% of the longest feasible step.
+        let gmax = K::shared_max_step(s, ds)
+            .min(self.point.max_step::<K>(s, ds))
+            .min(self.soft.max_step::<K>(s, ds));
+        let mut gamma = if gmax > 1.0 {
+            1.0
+        } else {
+            FRACTION_TO_BOUNDARY * gmax
+        };
         loop {
             let s1 = s + gamma * ds;
             let accept = if !K::shared_interior(s1) {
                 false
             } else if feasible {
-                let value = match (
-                    self.point.trial_value::<K>(gamma, s1, t),
-                    self.soft.trial_value::<K>(gamma, s1, t),
-                ) {
-                    (Some(a), Some(b)) => Some(a + b + K::shared_value(s1, t)),
-                    _ => None,
-                };
-                match value {
-                    // Near convergence the decrease drowns in roundoff: take the full step.
-                    Some(_) if -slope <= 1e-12 * (1.0 + acc.value.abs()) => true,
-                    Some(v) => v <= acc.value + LS_ALPHA * gamma * slope,
-                    None => false,
-                }
+                // γ < γ_max keeps every block strictly inside.
+                let change = self.point.value_change::<K>(gamma, s, ds, t)
+                    + self.soft.value_change::<K>(gamma, s, ds, t)
+                    + K::shared_value_change(s, ds, t, gamma);
+                // Newton decrement λ² = −slope < 0.1: for a self-concordant t·c + φ the full
+                // step is inside and decreases it.
+                (-slope < NEWTON_FULL_STEP && gamma == 1.0) || change <= LS_ALPHA * gamma * slope
             } else {
                 let nu1 = nu + dnu * gamma;
                 let mut r = Residual::zero();
@@ -715,7 +732,6 @@ impl Solver {
                 return Outcome::Done(Status::NumericalTrouble);
             };
             self.solution.steps.phase1 += 1;
-            if std::env::var("FOP_TRACE").is_ok() { eprintln!("p1 s {:.4e} t {:.3e} slope {:.3e} r0 {r0:.3e} rp {rp:.3e} value {:.3e}", self.it.s, self.it.t, dir.slope, self.current_value()); }
             if feasible {
                 // Farkas: v = ν⁺/t with the barrier's bound multipliers certifies
                 // infeasibility if it lies in the dual cones (to roundoff) and drives w.
@@ -733,10 +749,7 @@ impl Solver {
                     return Outcome::Done(Status::PracticallyInfeasible);
                 }
             }
-            if self
-                .line_search::<PhaseOne>(&dir, &acc, r0, feasible)
-                .is_none()
-            {
+            if self.line_search::<PhaseOne>(&dir, r0, feasible).is_none() {
                 return Outcome::Done(Status::NumericalTrouble);
             }
             if self.it.s < 0.0 {
@@ -779,12 +792,8 @@ impl Solver {
                 let (mut bound, k) = self.bound_from(n, &parts);
                 bound = bound.min(value);
                 let gap = value - bound;
-                if std::env::var("FOP_TRACE").is_ok() {
-                    eprintln!(
-                        "p2 it {taken} value {value:.6} bound {bound:.6} t {:.3e} r0 {r0:.3e} s {:.4} slope {:.3e}",
-                        self.it.t, self.it.s, dir.slope
-                    );
-                }
+                // Any dual point's bound stays valid: keep the best for an early exit.
+                self.best_bound = self.best_bound.max(bound);
                 let abs = self.settings.abs_tol / unit;
                 let rel = self.settings.rel_tol;
                 let mut status = None;
@@ -801,9 +810,13 @@ impl Solver {
                 }
                 // Keep t at the value whose central point meets the target (§VI-A), as the
                 // bound tells us more about the optimum.
-                next_t = next_t.max(theta / (ETA * self.target_gap(bound.max(value * 0.5))));
+                let t_final = theta / (ETA * self.target_gap(bound.max(value * 0.5)));
+                if -dir.slope < CENTERED {
+                    next_t = (next_t * T_GROWTH).min(t_final).max(next_t);
+                }
+                // Never aim at a central point whose gap is above the one we already have.
             }
-            if self.line_search::<K>(&dir, &acc, r0, feasible).is_none() {
+            if self.line_search::<K>(&dir, r0, feasible).is_none() {
                 return Outcome::Done(Status::NumericalTrouble);
             }
             if next_t > self.it.t {
@@ -896,6 +909,7 @@ impl Solver {
         self.solution.status = status;
         let scale = self.scale;
         let value = self.current_value() * scale.powi(self.degree());
+        let best = self.best_bound * scale.powi(self.degree());
         let sol = &mut self.solution;
         match status {
             Status::Infeasible | Status::PracticallyInfeasible => {
@@ -913,7 +927,9 @@ impl Solver {
             }
             Status::IterationLimit | Status::NumericalTrouble => {
                 sol.value = value;
-                sol.lower_bound = 0.0;
+                // Still certified: the best bound any iterate proved (the forces are feasible
+                // whenever phase II was reached), just not within the requested gap.
+                sol.lower_bound = best;
                 self.warm = None;
             }
             _ => {}
