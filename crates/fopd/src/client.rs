@@ -126,6 +126,7 @@ pub struct Client {
     resend_after_register: Option<[f64; 6]>,
     last: Box<Response>,
     reregistrations: u64,
+    corrupt_len: Option<u64>,
     node: Node<ipc::Service>,
 }
 
@@ -203,6 +204,7 @@ impl Client {
             resend_after_register: None,
             last: Box::default(),
             reregistrations: 0,
+            corrupt_len: None,
             node,
         })
     }
@@ -253,6 +255,25 @@ impl Client {
     pub fn register_raw(&mut self, req: Box<Request>) -> Result<&Response, ClientError> {
         self.register = Some(req);
         self.register_blocking()?;
+        Ok(&self.last)
+    }
+
+    /// Registers `problem` but overwrites the contact-count field of the request in shared
+    /// memory with `len` (for tests of the daemon's handling of corrupt requests).
+    #[doc(hidden)]
+    pub fn register_with_corrupt_length(
+        &mut self,
+        problem: &fop::Problem,
+        len: u64,
+    ) -> Result<&Response, ClientError> {
+        self.register = Some(
+            Request::register(problem, &fop::Settings::default())
+                .map_err(|_| ClientError::TooManyContacts)?,
+        );
+        self.corrupt_len = Some(len);
+        let r = self.register_blocking();
+        self.corrupt_len = None;
+        r?;
         Ok(&self.last)
     }
 
@@ -374,10 +395,14 @@ impl Client {
         req.seq = self.seq;
         let wrench = req.wrench;
         let loan = self.rpc.loan_uninit().map_err(ipc("loan request"))?;
-        let pending = loan
-            .write_payload(*req)
-            .send()
-            .map_err(ipc("send request"))?;
+        let mut loan = loan.write_payload(*req);
+        if let Some(len) = self.corrupt_len {
+            let p = (loan.payload_mut() as *mut Request).cast::<u8>();
+            // SAFETY: offset 3712 is the u64 length of `contacts` inside the Request (checked
+            // by the layout tests); the payload is never dropped as a Rust value.
+            unsafe { p.add(3712).cast::<u64>().write_unaligned(len) };
+        }
+        let pending = loan.send().map_err(ipc("send request"))?;
         // A fresh register always tells us the server mode; until then, notify.
         self.server_event_mode = true;
         self.after_send(pending, kind::REGISTER, wrench)

@@ -170,8 +170,8 @@ impl Config {
         if self.flush_ms == 0 {
             return bad("flush_ms", "must be positive");
         }
-        if self.max_file_bytes < 64 * 1024 {
-            return bad("max_file_bytes", "must be at least 65536");
+        if self.max_file_bytes < 16 * 1024 {
+            return bad("max_file_bytes", "must be at least 16384");
         }
         Ok(())
     }

@@ -53,8 +53,10 @@ pub struct Record {
     pub handle_ns: u64,
     /// iceoryx2 id of the client port.
     pub client: u128,
-    /// The request (contacts only for register requests).
+    /// The request (contacts only for register requests, and only if the length is valid).
     pub request: Request,
+    /// The contact count as sent on the wire (may be garbage).
+    pub contacts_len: u64,
     /// The response.
     pub response: Response,
 }
@@ -420,7 +422,7 @@ pub fn log_request(rec: &Record, cfg: &Config) -> LogRequest {
                 .iter()
                 .map(LogContact::from_msg)
                 .collect(),
-            contacts_len: iceoryx2_bb_container::vector::Vector::len(&r.contacts) as u64,
+            contacts_len: rec.contacts_len,
         }
     });
     LogRequest {
@@ -743,10 +745,13 @@ impl WriterState {
         let ok = rec.response.code() == Some(Code::Ok);
         match rec.request.kind {
             kind::REGISTER if ok => {
+                // The carried-over copy must name the session the daemon assigned.
+                let mut register = req;
+                register.session = rec.response.session;
                 self.sessions.insert(
                     rec.response.session,
                     Session {
-                        register: req,
+                        register,
                         contacts: rec.request.contact_slice().unwrap_or(&[]).to_vec(),
                         last_scene_ns: 0,
                     },

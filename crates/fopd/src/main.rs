@@ -69,6 +69,9 @@ struct RunArgs {
     /// Rotate MCAP files above this size (bytes).
     #[arg(long)]
     max_file_bytes: Option<u64>,
+    /// Finish the MCAP chunk and flush the file this often (ms).
+    #[arg(long)]
+    flush_ms: Option<u64>,
     /// Pin the server thread to this CPU.
     #[arg(long)]
     server_cpu: Option<usize>,
@@ -150,6 +153,9 @@ fn build_config(a: &RunArgs) -> Result<Config, String> {
     }
     if let Some(v) = a.max_file_bytes {
         cfg.max_file_bytes = v;
+    }
+    if let Some(v) = a.flush_ms {
+        cfg.flush_ms = v;
     }
     if a.server_cpu.is_some() {
         cfg.server_cpu = a.server_cpu;

@@ -267,8 +267,12 @@ impl Default for Request {
 
 impl Clone for Request {
     fn clone(&self) -> Self {
+        // Never trust the length field: a garbage length would make StaticVec::clone (and
+        // its Drop) index past the capacity.
         let mut r = self.header_only();
-        r.contacts = self.contacts.clone();
+        if let Some(c) = self.contact_slice() {
+            let _ = r.contacts.extend_from_slice(c);
+        }
         r
     }
 }

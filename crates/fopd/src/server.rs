@@ -349,6 +349,7 @@ impl Core<'_> {
             }
         }
         let handle_ns = t0.elapsed().as_nanos() as u64;
+        let contacts_len = req.contacts.len() as u64;
         self.summary.requests += 1;
         if req.kind == kind::SOLVE {
             self.summary.solves += 1;
@@ -366,6 +367,7 @@ impl Core<'_> {
                 handle_ns,
                 client,
                 request,
+                contacts_len,
                 response,
             });
         }

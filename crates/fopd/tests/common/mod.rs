@@ -117,3 +117,70 @@ pub fn mcap_files(dir: &std::path::Path) -> Vec<PathBuf> {
     v.sort();
     v
 }
+
+/// A daemon in its own process (the `fopd` binary), for crash and signal tests.
+pub struct DaemonProcess {
+    pub child: Option<std::process::Child>,
+    pub service: String,
+    pub dir: PathBuf,
+}
+
+impl DaemonProcess {
+    pub fn spawn(service: &str, dir: &std::path::Path, extra: &[&str]) -> DaemonProcess {
+        use std::io::BufRead;
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_fopd"))
+            .args(["run", "--service", service, "--log-dir"])
+            .arg(dir)
+            .args(extra)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("spawn fopd");
+        let stderr = child.stderr.take().unwrap();
+        let (tx, rx) = mpsc::channel();
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(stderr)
+                .lines()
+                .map_while(Result::ok)
+            {
+                if line.contains("serving") {
+                    let _ = tx.send(());
+                }
+                eprintln!("[fopd] {line}");
+            }
+        });
+        rx.recv_timeout(Duration::from_secs(30))
+            .expect("fopd did not start");
+        DaemonProcess {
+            child: Some(child),
+            service: service.to_string(),
+            dir: dir.to_path_buf(),
+        }
+    }
+
+    pub fn pid(&self) -> i32 {
+        self.child.as_ref().unwrap().id() as i32
+    }
+
+    /// Sends a signal and waits; returns the daemon's stdout (its JSON summary).
+    pub fn signal_and_wait(&mut self, sig: i32) -> (std::process::ExitStatus, String) {
+        // SAFETY: plain kill(2) on our own child.
+        unsafe {
+            libc::kill(self.pid(), sig);
+        }
+        let out = self.child.take().unwrap().wait_with_output().unwrap();
+        (
+            out.status,
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+        )
+    }
+}
+
+impl Drop for DaemonProcess {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
