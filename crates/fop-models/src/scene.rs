@@ -172,7 +172,10 @@ pub fn random_scenes(seed: u64, count: usize) -> Vec<Scene> {
 
 /// A hand pose around the object's long (x) axis: hand x along the object's x, the approach
 /// direction perpendicular to it (any angle for round cross-sections, a face direction for
-/// boxes), the grasp centre somewhere along the graspable length, plus small jitter. The
+/// boxes), the grasp centre somewhere along the graspable length and up to 90% of the
+/// cross-section's half-width off the axis, the orientation jittered by up to ±0.6 rad
+/// about each axis. The spread is what makes some grasps fail: it was chosen so that about
+/// 10% of the scenes are infeasible, as in the paper (seed 1, 10⁴ scenes: 10.0%). The
 /// caller rejects poses where a finger misses.
 fn random_hand_pose(rng: &mut ChaCha8Rng, object: &Object) -> Pose {
     use std::f64::consts::{FRAC_PI_2, TAU};
@@ -193,8 +196,8 @@ fn random_hand_pose(rng: &mut ChaCha8Rng, object: &Object) -> Pose {
         _ => (rng.random_range(0.0..TAU), h[0] - FINGER_SPREAD),
     };
     let along = rng.random_range(-1.0..1.0) * reach.max(0.0);
-    let cross = h[1].min(h[2]) * 0.3;
-    let jitter = 0.08;
+    let cross = h[1].min(h[2]) * 0.9;
+    let jitter = 0.6;
     let base = Pose::new([0.0; 3], [roll, 0.0, 0.0]);
     let tilt = Pose::new(
         [0.0; 3],

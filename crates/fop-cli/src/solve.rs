@@ -1,0 +1,85 @@
+//! `fop solve FILE`: one JSON result line per problem (see `fop_models::result`).
+
+use std::io::{BufWriter, Write};
+use std::process::ExitCode;
+
+use fop_models::format::read_problems;
+use fop_models::result::SolveRecord;
+
+use crate::common::{
+    EXIT_FAILED, EXIT_INPUT, EXIT_OK, ToleranceArgs, display_name, exit, flush, objective,
+    read_input, solve_file, write_line,
+};
+
+/// Arguments of `fop solve`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Problem file: one JSON object or JSON Lines (corpus lines `{"problem": …}` too);
+    /// `-` for standard input.
+    pub file: String,
+    #[command(flatten)]
+    pub tolerances: ToleranceArgs,
+    /// Minimise this objective instead of each problem's own
+    /// (max_force, sum_force, sum_squares, max_normal).
+    #[arg(long, value_parser = objective)]
+    pub objective: Option<fop::Objective>,
+}
+
+/// Runs `fop solve`. A malformed document gets an `error` line (and a message on stderr)
+/// while the other documents are still solved; the exit code is then 2.
+pub fn run(args: Args) -> ExitCode {
+    let name = display_name(&args.file).to_string();
+    let text = match read_input(&args.file) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("fop solve: {e}");
+            return exit(EXIT_INPUT);
+        }
+    };
+    let entries = read_problems(&text);
+    if entries.is_empty() {
+        eprintln!("fop solve: {name}: no problem in the input");
+        return exit(EXIT_INPUT);
+    }
+    let settings = args.tolerances.settings();
+    let stdout = std::io::stdout();
+    let mut out = BufWriter::with_capacity(1 << 16, stdout.lock());
+    let (mut bad_input, mut failed) = (0usize, 0usize);
+    for entry in entries {
+        let record = match entry.problem {
+            Err(e) => {
+                eprintln!("fop solve: {name}: {e}");
+                bad_input += 1;
+                SolveRecord::error(None, Some(entry.line), e.to_string())
+            }
+            Ok(mut file) => {
+                if let Some(o) = args.objective {
+                    file.objective = Some(o);
+                }
+                let r = solve_file(&file, &settings, Some(entry.line));
+                if r.status == "error" {
+                    failed += 1;
+                }
+                r
+            }
+        };
+        if write_line(&mut out, &record.to_json_line()).is_err() {
+            return exit(EXIT_FAILED);
+        }
+    }
+    if flush(&mut out).is_err() {
+        return exit(EXIT_FAILED);
+    }
+    drop(out);
+    if bad_input > 0 {
+        exit(EXIT_INPUT)
+    } else if failed > 0 {
+        let _ = std::io::stderr().write_all(
+            format!("fop solve: {failed} problem(s) could not be solved (status \"error\")\n")
+                .as_bytes(),
+        );
+        exit(EXIT_FAILED)
+    } else {
+        exit(EXIT_OK)
+    }
+}
