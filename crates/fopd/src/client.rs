@@ -49,19 +49,23 @@ pub struct ClientOptions {
     pub service: String,
     /// How blocking calls wait.
     pub wait: WaitMode,
-    /// Timeout of a blocking call and of a pending non-blocking request.
+    /// Timeout of a blocking solve and of a pending non-blocking request.
     pub timeout: Duration,
+    /// Timeout of a register request (the daemon builds a solver and may create an event
+    /// service for the client, which takes longer than a solve).
+    pub register_timeout: Duration,
     /// How long [`Client::connect`] waits for the daemon's service to appear.
     pub connect_timeout: Duration,
 }
 
 impl ClientOptions {
-    /// Defaults: event wait, 100 ms timeout, 5 s connect timeout.
+    /// Defaults: event wait, 100 ms solve timeout, 2 s register timeout, 5 s connect timeout.
     pub fn new(service: &str) -> Self {
         ClientOptions {
             service: service.to_string(),
             wait: WaitMode::Event,
             timeout: Duration::from_millis(100),
+            register_timeout: Duration::from_secs(2),
             connect_timeout: Duration::from_secs(5),
         }
     }
@@ -335,7 +339,12 @@ impl Client {
         let got = f.response.receive().map_err(ipc("receive"))?;
         match got {
             None => {
-                if f.sent.elapsed() > self.opts.timeout {
+                let timeout = if f.kind == kind::REGISTER {
+                    self.opts.register_timeout.max(self.opts.timeout)
+                } else {
+                    self.opts.timeout
+                };
+                if f.sent.elapsed() > timeout {
                     self.in_flight = None;
                     self.resend_after_register = None;
                     return Err(ClientError::Timeout);
@@ -434,7 +443,12 @@ impl Client {
             .in_flight
             .take()
             .ok_or(ClientError::Usage("nothing pending"))?;
-        let deadline = f.sent + self.opts.timeout;
+        let timeout = if f.kind == kind::REGISTER {
+            self.opts.register_timeout.max(self.opts.timeout)
+        } else {
+            self.opts.timeout
+        };
+        let deadline = f.sent + timeout;
         let mut spins: u32 = 0;
         loop {
             if let Some(r) = f.response.receive().map_err(ipc("receive"))? {
