@@ -4,8 +4,9 @@
 //! Agreement: reference `optimal` with value v needs status optimal and
 //! lower_bound − 1e-9·|v| ≤ v ≤ value + 1e-9·|v| (the certified interval, allowing the
 //! reference's roundoff); reference `infeasible` needs status infeasible. The force-closure
-//! and worst-case references belong to FOP families: [`judge_family`] is where they are
-//! checked; until `fop::family` is wired in they count as skipped, not as disagreement.
+//! and worst-case references belong to FOP families and are checked with `fop::family`
+//! ([`judge_family`]); the table counts them in a column of their own as well. The Newton
+//! step and time distributions are over the single-FOP lines only.
 
 use std::process::ExitCode;
 
@@ -50,8 +51,6 @@ enum Verdict {
     Disagree(String),
     /// Could not be solved (setup error, iteration limit, numerical trouble).
     Error(String),
-    /// A family reference not checked yet.
-    SkippedFamily,
 }
 
 fn parse_reference(v: Option<&Value>) -> Result<Reference, String> {
@@ -119,11 +118,67 @@ fn judge_fop(
     (verdict, r)
 }
 
-/// Checks a family reference (force closure, worst case). Not wired to `fop::family` yet:
-/// adding it means computing the closure measure / worst case here and comparing with the
-/// same slack as [`judge_fop`].
-fn judge_family(_file: &ProblemFile, _reference: &Reference, _settings: &fop::Settings) -> Verdict {
-    Verdict::SkippedFamily
+/// Checks a family reference with `fop::family`: force closure with the 12 unit wrenches
+/// about the global origin (the corpus definition of G), or the worst case over the
+/// problem's `wrench_box`. Agreement: the same verdict, and the reference G or worst case
+/// inside the certified interval with the same slack as [`judge_fop`].
+fn judge_family(file: &ProblemFile, reference: &Reference, settings: &fop::Settings) -> Verdict {
+    use fop::family::{BoxOptions, ClosureOptions, Verdict as Closure, WrenchBox};
+    let problem = file.to_problem();
+    let inside = |v: f64, lo: f64, hi: f64, what: &str| {
+        let slack = REFERENCE_SLACK * v.abs();
+        if lo - slack <= v && v <= hi + slack {
+            Verdict::Agree
+        } else {
+            Verdict::Disagree(format!("reference {what} {v} outside [{lo}, {hi}]"))
+        }
+    };
+    match *reference {
+        Reference::ForceClosure { closure, measure } => {
+            let r =
+                match fop::family::force_closure(&problem, *settings, &ClosureOptions::default()) {
+                    Ok(r) => r,
+                    Err(e) => return Verdict::Error(format!("setup: {e}")),
+                };
+            match (r.verdict, closure, measure) {
+                (Closure::Undecided, _, _) => Verdict::Error("force closure undecided".to_string()),
+                (v, true, Some(g)) if v == Closure::Closure => {
+                    inside(g, r.measure_lower, r.measure, "closure measure")
+                }
+                (Closure::NoClosure, false, _) => Verdict::Agree,
+                (v, _, _) => {
+                    Verdict::Disagree(format!("reference force_closure {closure}, got {v:?}"))
+                }
+            }
+        }
+        Reference::WorstCase(v) => {
+            let Some(b) = &file.wrench_box else {
+                return Verdict::Error(
+                    "worst_case reference but the problem has no wrench_box".to_string(),
+                );
+            };
+            let bx = WrenchBox {
+                lower: b.lower,
+                upper: b.upper,
+            };
+            let wc = fop::Solver::new(&problem, *settings)
+                .and_then(|mut s| fop::family::worst_case(&mut s, &bx, &BoxOptions::default()));
+            match wc {
+                Err(e) => Verdict::Error(format!("setup: {e}")),
+                Ok(w) if w.status == fop::Status::Optimal => {
+                    inside(v, w.lower_bound, w.value, "worst case")
+                }
+                Ok(w) if w.status.is_infeasible() => {
+                    Verdict::Disagree(format!("reference worst case {v}, got infeasible"))
+                }
+                Ok(w) => Verdict::Error(format!(
+                    "worst case stopped with status {}",
+                    w.status.name()
+                )),
+            }
+        }
+        _ => unreachable!("judge_family is called for family references only"),
+    }
 }
 
 /// Per-file tallies and distributions.
@@ -133,7 +188,7 @@ struct Tally {
     agree: usize,
     disagree: usize,
     errors: usize,
-    skipped: usize,
+    family: usize,
     unreadable: usize,
     steps: Vec<f64>,
     times_us: Vec<f64>,
@@ -184,12 +239,14 @@ pub fn run(args: Args) -> ExitCode {
                             }
                             v
                         }
-                        _ => judge_family(&file, &reference, &settings),
+                        _ => {
+                            t.family += 1;
+                            judge_family(&file, &reference, &settings)
+                        }
                     };
                     let name = file.name.as_deref().unwrap_or("");
                     match verdict {
                         Verdict::Agree => t.agree += 1,
-                        Verdict::SkippedFamily => t.skipped += 1,
                         Verdict::Disagree(m) => {
                             println!("DISAGREE {path}:{} {name}: {m}", e.line);
                             t.disagree += 1;
@@ -235,7 +292,7 @@ fn print_table(rows: &[(String, Tally)], settings: &fop::Settings) {
         "disagree",
         "errors",
         "unreadable",
-        "skipped*",
+        "family*",
         "newton min/med/p99/max (mean)",
         "time us med/p99/max (mean)"
     );
@@ -269,13 +326,13 @@ fn print_table(rows: &[(String, Tally)], settings: &fop::Settings) {
             t.disagree,
             t.errors,
             t.unreadable,
-            t.skipped,
+            t.family,
             dist(&steps, 4, 0),
             dist(&times, 3, 1),
         );
     }
     println!(
-        "* skipped (family reference): force-closure and worst-case lines, not checked until fop::family is wired in"
+        "* family: lines with a force-closure or worst-case reference, checked with fop::family (counted in agree/disagree/errors, not in the Newton/time columns)"
     );
 }
 
