@@ -142,7 +142,7 @@ fn judge_family(file: &ProblemFile, reference: &Reference, settings: &fop::Setti
                 };
             match (r.verdict, closure, measure) {
                 (Closure::Undecided, _, _) => Verdict::Error("force closure undecided".to_string()),
-                (v, true, Some(g)) if v == Closure::Closure => {
+                (Closure::Closure, true, Some(g)) => {
                     inside(g, r.measure_lower, r.measure, "closure measure")
                 }
                 (Closure::NoClosure, false, _) => Verdict::Agree,

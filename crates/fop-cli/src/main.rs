@@ -8,12 +8,14 @@
 //! input could not be read or parsed (or the command line was invalid).
 
 mod check;
+mod closure;
 mod common;
 // `gen` is a reserved word in edition 2024; the file keeps the subcommand's name.
 #[path = "gen.rs"]
 mod generate;
 mod replay;
 mod solve;
+mod worst_case;
 
 use std::process::ExitCode;
 
@@ -38,6 +40,10 @@ enum Command {
     Gen(generate::Args),
     /// Re-solve every request of an fopd MCAP log and report differences.
     Replay(replay::Args),
+    /// Force closure and the closure measure G of each problem's contacts.
+    Closure(closure::Args),
+    /// Worst case of each problem over its wrench box (64 vertices + centre).
+    WorstCase(worst_case::Args),
 }
 
 fn main() -> ExitCode {
@@ -47,5 +53,7 @@ fn main() -> ExitCode {
         Command::Check(args) => check::run(args),
         Command::Gen(args) => generate::run(args),
         Command::Replay(args) => replay::run(args),
+        Command::Closure(args) => closure::run(args),
+        Command::WorstCase(args) => worst_case::run(args),
     }
 }

@@ -473,11 +473,18 @@ fn document(line: usize, parsed: Result<Value, json::ParseFailure>) -> Document 
         line,
         value: parsed.map_err(|f| {
             let err_line = if f.line > 0 { line + f.line - 1 } else { line };
-            let mut e = FormatError::at(&f.path, format!("{} (column {})", f.message, f.column));
-            if f.path.is_empty() {
-                e.reason = format!("invalid JSON: {}", e.reason);
-            }
-            e.on_line(err_line)
+            // Overflow and duplicates are about a value; anything else is broken syntax.
+            let reason = if f.message.starts_with("number out of range") {
+                format!(
+                    "number out of range (not a finite f64) at column {}",
+                    f.column
+                )
+            } else if f.message == "duplicate key" {
+                "duplicate key (the value would be ambiguous)".to_string()
+            } else {
+                format!("invalid JSON: {} at column {}", f.message, f.column)
+            };
+            FormatError::at(&f.path, reason).on_line(err_line)
         }),
     }
 }

@@ -1,0 +1,260 @@
+//! `fop solve` and `fop gen` on the real binary: result lines carry forces that really hold
+//! the object, exit codes follow the outcome, the generator is deterministic.
+
+mod common;
+use common::{code, fop, stderr, stdout};
+use fop_models::format::read_problems;
+use serde_json::Value;
+
+fn results(o: &std::process::Output) -> Vec<Value> {
+    stdout(o)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("every output line is JSON"))
+        .collect()
+}
+
+fn arr(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+/// Checks a result line against its problem: fields present, and for optimal results the
+/// forces satisfy equilibrium and every friction cone, and value ≥ lower_bound.
+fn check_result(problem: &fop::Problem, r: &Value) {
+    for k in [
+        "name",
+        "status",
+        "value",
+        "lower_bound",
+        "forces",
+        "forces_global",
+        "dual",
+        "newton_steps",
+        "solve_time_us",
+    ] {
+        assert!(r.get(k).is_some(), "missing {k} in {r}");
+    }
+    match r["status"].as_str().unwrap() {
+        "optimal" => {
+            let value = r["value"].as_f64().unwrap();
+            let lb = r["lower_bound"].as_f64().unwrap();
+            assert!(lb <= value * (1.0 + 1e-12), "{r}");
+            let forces = r["forces"].as_array().unwrap();
+            let global = r["forces_global"].as_array().unwrap();
+            assert_eq!(forces.len(), problem.contacts.len());
+            let mut total = problem.wrench;
+            let mut scale = problem.wrench.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            for (i, c) in problem.contacts.iter().enumerate() {
+                let f = arr(&forces[i]);
+                assert_eq!(f.len(), c.dim());
+                let tangential = (f[0] * f[0]
+                    + f[1] * f[1]
+                    + if c.is_soft() {
+                        (c.mu * f[3] / c.torsion.unwrap()).powi(2)
+                    } else {
+                        0.0
+                    })
+                .sqrt();
+                assert!(
+                    tangential <= c.mu * f[2] * (1.0 + 1e-9) + 1e-12,
+                    "cone {i}: {f:?}"
+                );
+                let g = arr(&global[i]);
+                let p = c.position;
+                let torque = [
+                    p[1] * g[2] - p[2] * g[1],
+                    p[2] * g[0] - p[0] * g[2],
+                    p[0] * g[1] - p[1] * g[0],
+                ];
+                for k in 0..3 {
+                    total[k] += g[k];
+                    total[3 + k] += torque[k] + g[3 + k];
+                }
+                scale = scale.max(g.iter().fold(0.0f64, |m, x| m.max(x.abs())));
+            }
+            for (k, t) in total.iter().enumerate() {
+                assert!(
+                    t.abs() <= 1e-6 * scale.max(1.0),
+                    "equilibrium {k}: {total:?} ({})",
+                    r["name"]
+                );
+            }
+        }
+        "infeasible" => {
+            assert!(r["value"].is_null() && r["forces"].is_null(), "{r}");
+            assert_eq!(arr(&r["dual"]).len(), 6);
+        }
+        "error" => assert!(r["error"].is_string()),
+        other => panic!("unknown status {other}"),
+    }
+}
+
+#[test]
+fn generated_scenes_solve_to_forces_that_hold_the_object() {
+    let generated = fop(&["gen", "--seed", "7", "--count", "200"], b"");
+    assert_eq!(code(&generated), 0);
+    let text = stdout(&generated);
+    let problems: Vec<fop::Problem> = read_problems(&text)
+        .into_iter()
+        .map(|e| e.problem.unwrap().to_problem())
+        .collect();
+    assert_eq!(problems.len(), 200);
+    let o = fop(&["solve", "-"], text.as_bytes());
+    let rs = results(&o);
+    assert_eq!(rs.len(), 200);
+    let mut statuses = std::collections::BTreeMap::new();
+    for (p, r) in problems.iter().zip(&rs) {
+        check_result(p, r);
+        *statuses
+            .entry(r["status"].as_str().unwrap().to_string())
+            .or_insert(0) += 1;
+    }
+    let errors = statuses.get("error").copied().unwrap_or(0);
+    assert_eq!(
+        code(&o),
+        if errors > 0 { 1 } else { 0 },
+        "{statuses:?} {}",
+        stderr(&o)
+    );
+    // Both answers occur in a realistic scene set.
+    assert!(
+        statuses.get("optimal").copied().unwrap_or(0) > 100,
+        "{statuses:?}"
+    );
+    assert!(
+        statuses.get("infeasible").copied().unwrap_or(0) > 0,
+        "{statuses:?}"
+    );
+}
+
+#[test]
+fn gen_is_deterministic_per_seed() {
+    let a = stdout(&fop(&["gen", "--seed", "3", "--count", "20"], b""));
+    let b = stdout(&fop(&["gen", "--seed", "3", "--count", "20"], b""));
+    let c = stdout(&fop(&["gen", "--seed", "4", "--count", "20"], b""));
+    assert_eq!(a, b);
+    assert_ne!(a, c);
+    assert_eq!(a.lines().count(), 20);
+    // A prefix of a longer run is the shorter run.
+    let longer = stdout(&fop(&["gen", "--seed", "3", "--count", "25"], b""));
+    assert!(longer.starts_with(&a));
+    let jaw = stdout(&fop(
+        &[
+            "gen",
+            "--seed",
+            "3",
+            "--count",
+            "5",
+            "--hand",
+            "parallel_jaw",
+            "--mu",
+            "0.8",
+        ],
+        b"",
+    ));
+    for e in read_problems(&jaw) {
+        let p = e.problem.unwrap();
+        assert_eq!(p.contacts.len(), 2);
+        assert!(
+            p.contacts
+                .iter()
+                .all(|c| c.mu == 0.8 && c.torsion.is_some())
+        );
+    }
+}
+
+#[test]
+fn objective_override_and_tolerance_flags_apply() {
+    let text = stdout(&fop(&["gen", "--seed", "11", "--count", "30"], b""));
+    let max = results(&fop(&["solve", "-"], text.as_bytes()));
+    let sum = results(&fop(
+        &["solve", "-", "--objective", "sum_force"],
+        text.as_bytes(),
+    ));
+    let tight = results(&fop(&["solve", "-", "--rel-tol", "1e-7"], text.as_bytes()));
+    let mut compared = 0;
+    for ((m, s), t) in max.iter().zip(&sum).zip(&tight) {
+        assert_eq!(s["objective"], "sum_force");
+        assert_eq!(
+            m["status"], s["status"],
+            "feasibility does not depend on the objective"
+        );
+        if m["status"] == "optimal" && s["status"] == "optimal" && t["status"] == "optimal" {
+            // min Σ‖f_i‖ ≥ min max‖f_i‖ ≥ lower bound of the latter.
+            assert!(
+                s["value"].as_f64().unwrap() >= m["lower_bound"].as_f64().unwrap() * (1.0 - 1e-12)
+            );
+            let (v, lb) = (
+                t["value"].as_f64().unwrap(),
+                t["lower_bound"].as_f64().unwrap(),
+            );
+            assert!(v - lb <= 1e-7 * lb + 1e-9 * 1.0001, "gap {v} {lb}");
+            compared += 1;
+        }
+    }
+    assert!(compared > 10);
+}
+
+#[test]
+fn setup_errors_exit_1_with_the_solver_message() {
+    // Equal normal-force bounds pass the file format but leave the solver no interior.
+    let doc = r#"{"name": "pinned", "contacts": [{"position": [0.05, 0, 0], "normal": [-1, 0, 0], "mu": 0.5, "max_normal": 2, "min_normal": 2}], "wrench": [1, 0, 0, 0, 0, 0]}"#;
+    let o = fop(&["solve", "-"], doc.as_bytes());
+    assert_eq!(code(&o), 1, "{}", stderr(&o));
+    let r = &results(&o)[0];
+    assert_eq!(r["status"], "error");
+    assert_eq!(r["name"], "pinned");
+    assert!(
+        r["error"]
+            .as_str()
+            .unwrap()
+            .contains("contacts[0].min_normal"),
+        "{r}"
+    );
+}
+
+#[test]
+fn single_pretty_documents_and_corpus_lines_are_accepted() {
+    let pretty = "{\n  \"name\": \"two fingers\",\n  \"contacts\": [\n    {\"position\": [0.05, 0, 0], \"normal\": [-1, 0, 0], \"mu\": 0.5, \"torsion\": 0.01},\n    {\"position\": [-0.05, 0, 0], \"normal\": [1, 0, 0], \"mu\": 0.5, \"torsion\": 0.01}\n  ],\n  \"wrench\": [0, 0, -9.81, 0, 0, 0]\n}\n";
+    let o = fop(&["solve", "-"], pretty.as_bytes());
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let r = &results(&o)[0];
+    assert_eq!(r["status"], "optimal");
+    assert_eq!(r["line"], 1);
+    // Each finger must carry half the weight by friction: ‖f‖ ≥ 9.81/2 / μ-ish; check ≥ 9.81/2.
+    assert!(r["value"].as_f64().unwrap() >= 9.81 / 2.0);
+    let corpus = std::fs::read_to_string(common::case_file("grasp-soft.jsonl")).unwrap();
+    let first = corpus.lines().next().unwrap();
+    let o = fop(&["solve", "-"], first.as_bytes());
+    assert_ne!(code(&o), 2, "{}", stderr(&o));
+}
+
+#[test]
+fn a_closed_output_pipe_is_not_a_crash() {
+    use std::io::{Read, Write};
+    use std::process::{Command, Stdio};
+    let text = stdout(&fop(&["gen", "--seed", "1", "--count", "3000"], b""));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_fop"))
+        .args(["solve", "-"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut input = child.stdin.take().unwrap();
+    let writer = std::thread::spawn(move || {
+        let _ = input.write_all(text.as_bytes());
+    });
+    let mut out = child.stdout.take().unwrap();
+    let mut first = [0u8; 64];
+    out.read_exact(&mut first).unwrap();
+    drop(out);
+    let o = child.wait_with_output().unwrap();
+    writer.join().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.code().is_some(), "killed by a signal: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
