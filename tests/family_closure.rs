@@ -41,7 +41,11 @@ fn verdict_and_measure_match_the_corpus() {
                 );
                 // A member retried after a solver failure gets 10× the tolerance.
                 let tol = if r.stats.retried > 0 { 10.0 * REL } else { REL };
-                assert!(r.measure <= g * (1.0 + 2.0 * tol), "{tag}: {} vs {g}", r.measure);
+                assert!(
+                    r.measure <= g * (1.0 + 2.0 * tol),
+                    "{tag}: {} vs {g}",
+                    r.measure
+                );
             } else {
                 assert_eq!(r.measure, f64::INFINITY, "{tag}");
             }
