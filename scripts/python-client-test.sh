@@ -17,8 +17,8 @@ fi
 "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "iceoryx2==0.10.0"
 
 echo "== building fopd"
-(cd "$ROOT" && cargo build --quiet -p fopd --bin fopd)
-BIN="$TARGET/debug/fopd"
+(cd "$ROOT" && cargo build --quiet --release -p fopd --bin fopd)
+BIN="$TARGET/release/fopd"
 
 WORK="$(mktemp -d)"
 PID=""

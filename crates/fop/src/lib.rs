@@ -50,4 +50,4 @@ pub use model::{ContactModel, PointContact, SoftContact};
 pub use problem::{Contact, Field, Objective, Problem, SetupError};
 pub use settings::Settings;
 pub use solution::{Certificate, Solution, Status, Steps};
-pub use solver::Solver;
+pub use solver::{NewtonSystem, Solver};

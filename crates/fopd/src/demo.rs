@@ -1,46 +1,45 @@
 //! The demo: the daemon plus a simulated 1 kHz controller streaming wrenches.
 //!
-//! An object (a 0.5 kg, 8 cm box) held by a three-finger hand moves along a figure-eight
-//! while yawing; each millisecond the controller computes the wrench the fingers must
-//! balance (gravity and inertia, expressed in the object frame, where the contacts are fixed)
-//! and asks the daemon for optimal contact forces. The demo reports round-trip latency,
-//! Newton steps and the MCAP file.
+//! A 0.5 kg, 8 cm box (centre of mass 1 cm below its centre) is held by the
+//! `four_finger_palm` hand of `fop-models` (thumb, three fingers, palm: five point contacts)
+//! and carried along a figure-eight while yawing. Each millisecond the controller computes,
+//! with `fop_models::object_wrench`, the wrench the contacts must balance — gravity, the
+//! inertial force, and the inertial torque of the yaw motion — in the object frame (where the
+//! contacts are fixed) and asks the daemon for optimal contact forces. The demo reports
+//! round-trip latency, Newton steps and the MCAP file.
 
 use std::time::{Duration, Instant};
 
+use fop_models::{EARTH_GRAVITY, Hand, Motion, Object, Pose};
 use serde::Serialize;
 
 use crate::client::{Client, ClientOptions, WaitMode};
 use crate::config::{Config, ServerMode};
 use crate::server::Daemon;
 
-/// Mass of the demo object (kg).
-pub const MASS: f64 = 0.5;
-/// Gravity (m/s²), world frame.
-pub const GRAVITY: [f64; 3] = [0.0, 0.0, -9.81];
-/// Centre of mass in the object frame (slightly below the contact plane).
-pub const COM: [f64; 3] = [0.0, 0.0, -0.01];
+/// The demo object: a 0.5 kg, 8 cm cube with its centre of mass 1 cm below the centre.
+pub fn demo_object() -> Object {
+    Object::box_([0.08, 0.08, 0.08], 0.5).with_com([0.0, 0.0, -0.01])
+}
 
-/// The demo grasp: a three-finger hand on an 8 cm box — two opposed fingers on the ±x faces
-/// and a thumb on the −y face, μ = 0.5, in the object frame.
+/// The demo grasp: `Hand::four_finger_palm()` at the identity pose on [`demo_object`]
+/// (object frame), objective `max_force`, wrench at t = 0.
 pub fn demo_grasp() -> fop::Problem {
-    let h = 0.04;
+    let contacts = fop_models::grasp(&demo_object(), &Hand::four_finger_palm(), &Pose::identity());
     fop::Problem {
-        contacts: vec![
-            fop::Contact::point([h, 0.01, 0.0], [-1.0, 0.0, 0.0], 0.5),
-            fop::Contact::point([-h, 0.01, 0.0], [1.0, 0.0, 0.0], 0.5),
-            fop::Contact::point([0.0, -h, 0.0], [0.0, 1.0, 0.0], 0.5),
-        ],
+        contacts,
         wrench: wrench_at(0.0),
         objective: fop::Objective::MaxForce,
     }
 }
 
-/// The external wrench at time `t` (s) that the contacts must balance, object frame:
-/// gravity minus the inertial force of the figure-eight motion, rotated by the yaw, with the
-/// moment of that force about the contact origin (it acts at the centre of mass).
+/// The external wrench at time `t` (s) that the contacts must balance, in the object frame.
+///
+/// World motion: position (A sin ωt, A/2 sin 2ωt, B sin ωt/2), yaw ψ = 0.5 sin ωt about z.
+/// In the object frame gravity is unchanged (yaw is about the gravity axis), the linear
+/// acceleration is rotated by Rz(ψ)ᵀ, and the angular velocity and acceleration are ψ̇ and
+/// ψ̈ about z.
 pub fn wrench_at(t: f64) -> [f64; 6] {
-    // Figure-eight: x = A sin(ωt), y = A sin(2ωt)/2, z = B sin(ωt/2); yaw = 0.5 sin(ωt).
     let (a, b, om) = (0.15, 0.05, 2.0 * std::f64::consts::PI * 0.5);
     let acc = [
         -a * om * om * (om * t).sin(),
@@ -48,25 +47,15 @@ pub fn wrench_at(t: f64) -> [f64; 6] {
         -b * om * om / 4.0 * (om * t / 2.0).sin(),
     ];
     let yaw = 0.5 * (om * t).sin();
-    // Force on the object from the world, world frame: m (g − a).
-    let f_world = [
-        MASS * (GRAVITY[0] - acc[0]),
-        MASS * (GRAVITY[1] - acc[1]),
-        MASS * (GRAVITY[2] - acc[2]),
-    ];
-    // Rotate into the object frame: Rz(yaw)ᵀ.
+    let yaw_rate = 0.5 * om * (om * t).cos();
+    let yaw_acc = -0.5 * om * om * (om * t).sin();
     let (s, c) = yaw.sin_cos();
-    let f = [
-        c * f_world[0] + s * f_world[1],
-        -s * f_world[0] + c * f_world[1],
-        f_world[2],
-    ];
-    let m = [
-        COM[1] * f[2] - COM[2] * f[1],
-        COM[2] * f[0] - COM[0] * f[2],
-        COM[0] * f[1] - COM[1] * f[0],
-    ];
-    [f[0], f[1], f[2], m[0], m[1], m[2]]
+    let motion = Motion {
+        linear_acceleration: [c * acc[0] + s * acc[1], -s * acc[0] + c * acc[1], acc[2]],
+        angular_velocity: [0.0, 0.0, yaw_rate],
+        angular_acceleration: [0.0, 0.0, yaw_acc],
+    };
+    fop_models::object_wrench(&demo_object(), &Pose::identity(), EARTH_GRAVITY, &motion)
 }
 
 /// Demo settings.
@@ -257,6 +246,11 @@ mod tests {
     #[test]
     fn demo_grasp_holds_the_object_along_the_trajectory() {
         let mut p = demo_grasp();
+        assert_eq!(
+            p.contacts.len(),
+            5,
+            "thumb, three fingers and the palm touch the box"
+        );
         let mut s = fop::Solver::new(&p, fop::Settings::default()).unwrap();
         for k in 0..200 {
             p.wrench = wrench_at(k as f64 * 0.01);

@@ -227,7 +227,7 @@ fn demo_cmd(a: &DemoArgs) -> Result<(), String> {
     }
     if !a.json {
         println!(
-            "fopd demo: daemon ({:?} mode) + simulated {} Hz controller, {:.1} s, 3-finger grasp of a 0.5 kg box on a figure-eight",
+            "fopd demo: daemon ({:?} mode) + simulated {} Hz controller, {:.1} s, four_finger_palm hand (fop-models) carrying a 0.5 kg box on a figure-eight",
             opts.mode, opts.rate_hz, opts.seconds
         );
     }

@@ -1,0 +1,89 @@
+//! Allocation contract: after `Solver::new`, solves (cold, warm, infeasible) and updates
+//! (wrench, contact, μ, targets) allocate nothing. Counted with a global allocator.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use fop::{Objective, Settings, Solver, Status};
+use fop_workspace::corpus;
+
+struct Counting;
+
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.realloc(ptr, layout, new) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn count<R>(f: impl FnOnce() -> R) -> (usize, R) {
+    let before = ALLOCS.load(Ordering::SeqCst);
+    let r = f();
+    (ALLOCS.load(Ordering::SeqCst) - before, r)
+}
+
+#[test]
+fn solves_and_updates_allocate_nothing() {
+    let mut seen = [false; 3]; // cold optimal, warm optimal, infeasible
+    let mut cases = corpus::load("grasp-point.jsonl");
+    cases.extend(corpus::load("objectives-bounds.jsonl"));
+    cases.extend(corpus::load("grasp-soft.jsonl"));
+    for case in cases.iter().step_by(2) {
+        for obj in [case.problem.objective, Objective::SumSquares] {
+            let mut p = case.problem.clone();
+            p.objective = obj;
+            let mut solver = Solver::new(&p, Settings::with_rel_tol(1e-6)).expect("setup");
+            let (n, status) = count(|| solver.solve().status);
+            assert_eq!(n, 0, "cold solve of {} allocated {n} times", case.name);
+            if status == Status::Infeasible {
+                seen[2] = true;
+                continue;
+            }
+            if status != Status::Optimal {
+                continue;
+            }
+            seen[0] = true;
+            let mut w = p.wrench;
+            w[2] *= 1.01;
+            w[4] += 0.001;
+            let c0 = p.contacts[0].clone();
+            let (n, warm) = count(|| {
+                solver.set_wrench(w).unwrap();
+                solver.set_mu(0, c0.mu * 1.01).unwrap();
+                solver.set_mu(0, c0.mu).unwrap();
+                solver.set_targets(None, None);
+                let s = solver.solve();
+                (s.status, s.warm_started)
+            });
+            assert_eq!(n, 0, "warm solve of {} allocated {n} times", case.name);
+            if warm.0 == Status::Optimal && warm.1 {
+                seen[1] = true;
+            }
+            let (n, _) = count(|| {
+                solver.set_contact(0, &c0).unwrap();
+                solver.solve().status
+            });
+            assert_eq!(
+                n, 0,
+                "solve after set_contact of {} allocated {n} times",
+                case.name
+            );
+        }
+    }
+    assert!(
+        seen.iter().all(|s| *s),
+        "not every kind of solve was exercised: {seen:?}"
+    );
+}
