@@ -82,7 +82,8 @@ pub enum Verdict {
     Closure,
     /// Some unit wrench cannot be resisted (see [`Closure::failure`]).
     NoClosure,
-    /// A unit FOP hit its step limit or numerical trouble before deciding.
+    /// A unit FOP hit its step limit or numerical trouble, and its looser retry too, without
+    /// reaching forces that hold the object or an infeasibility certificate.
     Undecided,
 }
 
@@ -107,6 +108,8 @@ pub struct Closure {
     /// G = max_j F*(u_j): the `value` of the worst unit FOP (+∞ without closure).
     pub measure: f64,
     /// Certified lower end of G (G ∈ [measure_lower, measure] up to nothing but roundoff).
+    /// The interval can be wider than the tolerance when a unit FOP stayed unconverged
+    /// ([`FamilyStats::unconverged`]) and its interval reaches the top.
     pub measure_lower: f64,
     /// The torque origin used (global coordinates).
     pub origin: [f64; 3],
@@ -165,7 +168,7 @@ pub fn force_closure_with(
     if !opts.warm_start {
         solver.reset_warm_start();
     }
-    let units = evaluate_max(solver, &wrenches, &order, &mopts, 0.0)?;
+    let units = evaluate_max(solver, &wrenches, &order, &mopts, 0.0, Some(contacts))?;
     let summary = summarise_max(&units);
     let mut stats = FamilyStats::default();
     for m in &units {

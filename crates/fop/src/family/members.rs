@@ -9,10 +9,17 @@
 //! answer — the largest `value` over the members solved to optimality, certified by the
 //! largest `lower_bound` — is therefore the same, up to the solver tolerance, as without
 //! short-circuiting.
+//!
+//! A member whose solve fails (step limit, numerical trouble) is retried once, cold, at a
+//! looser tolerance. If that fails too, the member is still *decided* when its best iterate
+//! holds the object ([`Member::holds`]): its wrench is then resisted and its optimum lies in
+//! the certified interval [`lower_bound`, `value`], only wider than the tolerance asked. A
+//! family is undecided only when some member ends with neither holding forces nor an
+//! infeasibility certificate.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
-use crate::{Settings, SetupError, Solution, Solver, Status};
+use crate::{Contact, Settings, SetupError, Solution, Solver, Status};
 
 /// One member FOP of a family and how its solve ended.
 #[derive(Clone, Debug, PartialEq)]
@@ -37,6 +44,16 @@ pub struct Member {
     pub forces: Option<Vec<f64>>,
     /// Whether the first solve failed and this is the looser-tolerance retry.
     pub retried: bool,
+    /// Whether the reported forces hold the object (equilibrium, every cone and normal bound):
+    /// always for `Optimal` and the target statuses; for a solve that ended `IterationLimit`
+    /// or `NumericalTrouble`, when its best iterate is feasible (checked against the contacts
+    /// when the family has them, see [`evaluate_max`]). Such a member is decided — its wrench
+    /// is resisted and its optimum lies in [`lower_bound`, `value`] — just not to the
+    /// requested tolerance.
+    ///
+    /// [`lower_bound`]: Member::lower_bound
+    /// [`value`]: Member::value
+    pub holds: bool,
 }
 
 impl Member {
@@ -52,10 +69,26 @@ impl Member {
             warm_started: false,
             forces: None,
             retried: false,
+            holds: false,
         }
     }
 
-    fn from_solution(index: usize, wrench: [f64; 6], sol: &Solution, keep_forces: bool) -> Self {
+    fn from_solution(
+        index: usize,
+        wrench: [f64; 6],
+        sol: &Solution,
+        keep_forces: bool,
+        contacts: Option<&[Contact]>,
+    ) -> Self {
+        let holds = sol.status.has_feasible_forces()
+            || (is_failure(sol.status)
+                // The solver computes a bound only at iterates in equilibrium, and its
+                // feasible Newton steps keep equilibrium: a positive bound means the best
+                // iterate is a phase II (strictly feasible) point. Checked independently
+                // when the contacts are known.
+                && sol.value.is_finite()
+                && sol.lower_bound > 0.0
+                && contacts.is_none_or(|c| forces_hold(c, &wrench, sol)));
         Self {
             index,
             wrench,
@@ -67,8 +100,79 @@ impl Member {
             warm_started: sol.warm_started,
             forces: keep_forces.then(|| sol.forces().flatten().copied().collect()),
             retried: false,
+            holds,
         }
     }
+
+    /// Decided by holding forces and a certified bound, but not to the tolerance.
+    pub fn is_unconverged(&self) -> bool {
+        self.holds && is_failure(self.status)
+    }
+}
+
+fn is_failure(status: Status) -> bool {
+    matches!(status, Status::IterationLimit | Status::NumericalTrouble)
+}
+
+/// Relative tolerance of [`forces_hold`] (roundoff of the solver's frame changes).
+const HOLD_TOL: f64 = 1e-7;
+
+/// Independent check that a solution's forces hold the object for `contacts` and `wrench`:
+/// local and global forces agree, every cone and normal bound holds, and the contact wrenches
+/// balance `wrench` (torques about the global origin), all to [`HOLD_TOL`] relative.
+pub fn forces_hold(contacts: &[Contact], wrench: &[f64; 6], sol: &Solution) -> bool {
+    if sol.num_contacts() != contacts.len() {
+        return false;
+    }
+    let norm3 = |a: &[f64]| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+    let mut total = [0.0; 6];
+    let mut fscale = norm3(&wrench[..3]);
+    let mut tscale = norm3(&wrench[3..]);
+    for (i, c) in contacts.iter().enumerate() {
+        let f = sol.force(i);
+        let g = sol.force_global(i);
+        if f.iter().chain(g.iter()).any(|x| !x.is_finite()) {
+            return false;
+        }
+        let nn = norm3(&c.normal);
+        let n = c.normal.map(|x| x / nn);
+        let fmag = norm3(f);
+        let tol = HOLD_TOL * fmag + f64::MIN_POSITIVE;
+        let fz_global = g[0] * n[0] + g[1] * n[1] + g[2] * n[2];
+        if (norm3(&g[..3]) - fmag).abs() > tol || (fz_global - f[2]).abs() > tol {
+            return false;
+        }
+        let tors = match (c.torsion, f.get(3)) {
+            (Some(gamma), Some(tau)) => c.mu * tau / gamma,
+            (None, None) => 0.0,
+            _ => return false,
+        };
+        if (f[0] * f[0] + f[1] * f[1] + tors * tors).sqrt() > c.mu * f[2] + tol {
+            return false;
+        }
+        if c.max_normal.is_some_and(|m| f[2] > m + tol)
+            || c.min_normal.is_some_and(|m| f[2] < m - tol)
+        {
+            return false;
+        }
+        let tq = crate::family::unit::cross(&c.position, &[g[0], g[1], g[2]]);
+        for k in 0..3 {
+            total[k] += g[k];
+            total[3 + k] += tq[k] + g[3 + k];
+        }
+        let pn = norm3(&c.position);
+        fscale = fscale.max(fmag);
+        tscale = tscale.max(fmag * pn).max(norm3(&g[3..]));
+    }
+    let m = contacts.len().max(1) as f64;
+    (0..6).all(|k| {
+        let scale = if k < 3 {
+            fscale
+        } else {
+            tscale.max(fscale * 1e-3)
+        };
+        (total[k] + wrench[k]).abs() <= HOLD_TOL * m * scale + f64::MIN_POSITIVE
+    })
 }
 
 /// Work counters of a family evaluation.
@@ -89,6 +193,10 @@ pub struct FamilyStats {
     pub skipped: usize,
     /// Members whose solve failed and was retried with a looser tolerance.
     pub retried: usize,
+    /// Members decided by holding forces and a certified bound whose gap stayed above the
+    /// tolerance even after the retry ([`Member::is_unconverged`]): the family's interval is
+    /// certified but may be wider than the tolerance.
+    pub unconverged: usize,
 }
 
 impl FamilyStats {
@@ -121,6 +229,9 @@ impl FamilyStats {
         if m.retried {
             self.retried += 1;
         }
+        if m.is_unconverged() {
+            self.unconverged += 1;
+        }
     }
 
     /// Adds another evaluation's counters.
@@ -132,6 +243,7 @@ impl FamilyStats {
         self.warm_started += o.warm_started;
         self.skipped += o.skipped;
         self.retried += o.retried;
+        self.unconverged += o.unconverged;
     }
 }
 
@@ -174,12 +286,18 @@ struct Shared {
 /// Solves `wrenches[order[0]], wrenches[order[1]], …` and returns the members in `order`'s
 /// order. `initial_worst` seeds the short-circuit target (a lower bound already known to be
 /// at most the family's maximum, e.g. an interior point of a wrench box).
+///
+/// `contacts`, when given, must be the solver's contacts: the forces of a member whose solve
+/// failed are then checked against them ([`forces_hold`]) before the member counts as
+/// decided; without them the solver's guarantee (a positive certified bound is only computed
+/// at feasible iterates) is used.
 pub fn evaluate_max(
     solver: &mut Solver,
     wrenches: &[[f64; 6]],
     order: &[usize],
     opts: &MaxOptions,
     initial_worst: f64,
+    contacts: Option<&[Contact]>,
 ) -> Result<Vec<Member>, SetupError> {
     // Validate every wrench up front so a bad one cannot leave the family half done.
     let probe = solver.wrench();
@@ -196,13 +314,13 @@ pub fn evaluate_max(
         #[cfg(feature = "parallel")]
         {
             return Ok(evaluate_parallel(
-                solver, wrenches, order, opts, &shared, threads,
+                solver, wrenches, order, opts, &shared, threads, contacts,
             ));
         }
     }
     let mut out = Vec::with_capacity(order.len());
     for &j in order {
-        out.push(run_member(solver, j, &wrenches[j], opts, &shared));
+        out.push(run_member(solver, j, &wrenches[j], opts, &shared, contacts));
     }
     solver.set_targets(None, None);
     Ok(out)
@@ -216,6 +334,7 @@ fn evaluate_parallel(
     opts: &MaxOptions,
     shared: &Shared,
     threads: usize,
+    contacts: Option<&[Contact]>,
 ) -> Vec<Member> {
     use rayon::prelude::*;
     let mut parts: Vec<Vec<(usize, Member)>> = (0..threads)
@@ -226,7 +345,10 @@ fn evaluate_parallel(
                 .step_by(threads)
                 .map(|pos| {
                     let j = order[pos];
-                    (pos, run_member(&mut s, j, &wrenches[j], opts, shared))
+                    (
+                        pos,
+                        run_member(&mut s, j, &wrenches[j], opts, shared, contacts),
+                    )
                 })
                 .collect()
         })
@@ -242,6 +364,7 @@ fn run_member(
     wrench: &[f64; 6],
     opts: &MaxOptions,
     shared: &Shared,
+    contacts: Option<&[Contact]>,
 ) -> Member {
     if shared.stop.load(Ordering::Relaxed) {
         return Member::skipped(index, *wrench);
@@ -258,12 +381,18 @@ fn run_member(
         solver.solve_cold()
     }
     .status;
-    let m = if matches!(status, Status::IterationLimit | Status::NumericalTrouble) {
-        retry_looser(solver, index, wrench, opts)
+    let m = if is_failure(status) {
+        retry_looser(solver, index, wrench, opts, contacts)
     } else {
-        Member::from_solution(index, *wrench, solver.solution(), opts.keep_forces)
+        Member::from_solution(
+            index,
+            *wrench,
+            solver.solution(),
+            opts.keep_forces,
+            contacts,
+        )
     };
-    if m.status == Status::Optimal && m.lower_bound > 0.0 {
+    if (m.status == Status::Optimal || m.is_unconverged()) && m.lower_bound > 0.0 {
         shared
             .worst_lb
             .fetch_max(m.lower_bound.to_bits(), Ordering::Relaxed);
@@ -276,9 +405,23 @@ fn run_member(
 
 /// A member whose solve failed (step limit, numerical trouble) is retried once, cold, with a
 /// ten times looser relative tolerance: a family needs every member decided, and a looser but
-/// certified answer beats none. The steps of both attempts are counted.
-fn retry_looser(solver: &mut Solver, index: usize, wrench: &[f64; 6], opts: &MaxOptions) -> Member {
-    let first = solver.solution().steps.total();
+/// certified answer beats none. The steps of both attempts are counted. If the retry fails
+/// too, the member keeps the better of the two attempts: the lower holding iterate, and the
+/// larger of the two certified bounds (both bound the same optimum).
+fn retry_looser(
+    solver: &mut Solver,
+    index: usize,
+    wrench: &[f64; 6],
+    opts: &MaxOptions,
+    contacts: Option<&[Contact]>,
+) -> Member {
+    let first = Member::from_solution(
+        index,
+        *wrench,
+        solver.solution(),
+        opts.keep_forces,
+        contacts,
+    );
     let Settings {
         rel_tol, abs_tol, ..
     } = *solver.settings();
@@ -286,8 +429,22 @@ fn retry_looser(solver: &mut Solver, index: usize, wrench: &[f64; 6], opts: &Max
     let _ = solver.set_tolerances(looser, abs_tol);
     solver.solve_cold();
     let _ = solver.set_tolerances(rel_tol, abs_tol);
-    let mut m = Member::from_solution(index, *wrench, solver.solution(), opts.keep_forces);
-    m.steps += first;
+    let mut m = Member::from_solution(
+        index,
+        *wrench,
+        solver.solution(),
+        opts.keep_forces,
+        contacts,
+    );
+    let steps = m.steps + first.steps;
+    if is_failure(m.status) {
+        let bound = m.lower_bound.max(first.lower_bound);
+        if first.holds && (!m.holds || first.value < m.value) {
+            m = first;
+        }
+        m.lower_bound = bound;
+    }
+    m.steps = steps;
     m.retried = true;
     m
 }
@@ -295,13 +452,19 @@ fn retry_looser(solver: &mut Solver, index: usize, wrench: &[f64; 6], opts: &Max
 /// Factor by which a failed member's relative tolerance is loosened for its retry.
 const RETRY_LOOSENING: f64 = 10.0;
 
-/// The maximum over members: the largest `value` among those solved to optimality and the
-/// largest certified `lower_bound`, or +∞ if any member is infeasible.
+/// The maximum over members: the largest `value` among those solved to optimality (or
+/// decided by holding forces, [`Member::is_unconverged`]) and the largest certified
+/// `lower_bound`, or +∞ if any member is infeasible.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MaxSummary {
-    /// `Optimal` when every member was decided; `Infeasible`/`PracticallyInfeasible` when one
-    /// is (the maximum is +∞); otherwise the first failure status (`IterationLimit`,
-    /// `NumericalTrouble`): the maximum is then not certified.
+    /// `Optimal` when every member was decided (the maximum lies in [`lower_bound`, `value`];
+    /// wider than the tolerance if a member is unconverged); `Infeasible`/
+    /// `PracticallyInfeasible` when one is infeasible (the maximum is +∞); otherwise the
+    /// first failure status (`IterationLimit`, `NumericalTrouble`) of a member with neither
+    /// holding forces nor a certificate: the maximum is then not certified.
+    ///
+    /// [`lower_bound`]: MaxSummary::lower_bound
+    /// [`value`]: MaxSummary::value
     pub status: Status,
     /// Position (in the returned member list) of the worst member.
     pub worst: Option<usize>,
@@ -336,7 +499,9 @@ pub fn summarise_max(members: &[Member]) -> MaxSummary {
                 s.value = f64::INFINITY;
                 s.lower_bound = f64::INFINITY;
             }
-            Status::Optimal if !s.status.is_infeasible() => {
+            _ if (m.status == Status::Optimal || m.is_unconverged())
+                && !s.status.is_infeasible() =>
+            {
                 if s.worst.is_none() || m.value > s.value {
                     s.value = m.value;
                     s.worst = Some(k);
@@ -355,4 +520,71 @@ pub fn summarise_max(members: &[Member]) -> MaxSummary {
         s.status = f;
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Objective, Problem};
+
+    fn grasp(soft: bool) -> Problem {
+        let mk = |p: [f64; 3], n: [f64; 3]| {
+            if soft {
+                Contact::soft(p, n, 0.6, 0.01)
+            } else {
+                Contact::point(p, n, 0.6)
+            }
+        };
+        Problem {
+            contacts: vec![
+                mk([0.05, 0.0, 0.0], [-1.0, 0.0, 0.0]),
+                mk([-0.05, 0.01, 0.0], [1.0, 0.0, 0.0]),
+                mk([0.0, -0.05, 0.01], [0.0, 1.0, 0.0]),
+            ],
+            wrench: [0.3, -0.2, -9.81, 0.01, 0.02, -0.01],
+            objective: Objective::MaxForce,
+        }
+    }
+
+    #[test]
+    fn optimal_forces_hold_and_other_wrenches_do_not() {
+        for soft in [false, true] {
+            let p = grasp(soft);
+            let mut s = Solver::new(&p, Settings::default()).unwrap();
+            let sol = s.solve();
+            assert_eq!(sol.status, Status::Optimal);
+            assert!(forces_hold(&p.contacts, &p.wrench, sol), "soft={soft}");
+            let mut w = p.wrench;
+            w[2] *= 1.01;
+            assert!(!forces_hold(&p.contacts, &w, sol), "soft={soft}");
+            let mut c = p.contacts.clone();
+            c[0].mu = 1e-3;
+            assert!(!forces_hold(&c, &p.wrench, sol), "soft={soft}");
+            assert!(!forces_hold(&c[..2], &p.wrench, sol), "soft={soft}");
+        }
+    }
+
+    #[test]
+    fn a_failed_solve_with_feasible_iterate_is_decided() {
+        let p = grasp(false);
+        let settings = Settings {
+            rel_tol: 1e-10,
+            max_newton_steps: 14,
+            ..Settings::default()
+        };
+        let mut s = Solver::new(&p, settings).unwrap();
+        let sol = s.solve_cold();
+        assert_eq!(sol.status, Status::IterationLimit, "{:?}", sol.steps);
+        let m = Member::from_solution(0, p.wrench, sol, false, Some(&p.contacts));
+        assert!(m.holds && m.is_unconverged());
+        let summary = summarise_max(std::slice::from_ref(&m));
+        assert_eq!(summary.status, Status::Optimal);
+        assert!(summary.lower_bound <= summary.value);
+        // The same iterate against a wrench it does not balance is not decided.
+        let mut w = p.wrench;
+        w[0] += 1.0;
+        let bad = Member::from_solution(0, w, sol, false, Some(&p.contacts));
+        assert!(!bad.holds);
+        assert_eq!(summarise_max(&[bad]).status, Status::IterationLimit);
+    }
 }

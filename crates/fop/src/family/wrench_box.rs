@@ -160,7 +160,7 @@ pub fn worst_case(
         threads: 1,
     };
     // The centre: solved fully (no target yet), it seeds warm starts, the order and U.
-    let mut members = evaluate_max(solver, &wrenches, &[CENTRE], &mopts, 0.0)?;
+    let mut members = evaluate_max(solver, &wrenches, &[CENTRE], &mopts, 0.0, None)?;
     let centre = &members[0];
     let mut order: Vec<usize> = match opts.order {
         VertexOrder::Natural => (0..64).collect(),
@@ -172,7 +172,7 @@ pub fn worst_case(
         let predicted = |b: usize| -> f64 { (0..6).map(|k| v[k] * wrenches[b][k]).sum() };
         order.sort_by(|&a, &b| predicted(b).total_cmp(&predicted(a)));
     }
-    let seed = if centre.status == Status::Optimal {
+    let seed = if centre.status == Status::Optimal || centre.is_unconverged() {
         centre.lower_bound
     } else {
         0.0
@@ -193,6 +193,7 @@ pub fn worst_case(
                 warm_started: false,
                 forces: None,
                 retried: false,
+                holds: false,
             })
             .collect()
     } else {
@@ -200,7 +201,7 @@ pub fn worst_case(
             threads: opts.threads,
             ..mopts
         };
-        evaluate_max(solver, &wrenches, &order, &mopts, seed)?
+        evaluate_max(solver, &wrenches, &order, &mopts, seed, None)?
     };
     members.extend(rest);
     let summary = summarise_max(&members);
