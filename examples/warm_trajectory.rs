@@ -20,7 +20,18 @@ fn main() {
         if case.status() != Some("optimal") {
             continue;
         }
-        let mut warm = Solver::new(&case.problem, Settings::with_rel_tol(rel)).unwrap();
+        let budget: u32 = std::env::var("WMAX")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(8);
+        let mut warm = Solver::new(
+            &case.problem,
+            Settings {
+                warm_start_max_steps: budget,
+                ..Settings::with_rel_tol(rel)
+            },
+        )
+        .unwrap();
         let mut cold = Solver::new(&case.problem, Settings::with_rel_tol(rel)).unwrap();
         warm.solve();
         for k in 1..=200 {
@@ -65,4 +76,9 @@ fn main() {
     );
     println!("cold: Newton steps mean {cm:.2} sd {csd:.2} min {cmin} max {cmax}");
     println!("status/value disagreements warm vs cold: {disagreements}");
+    let mut hist = [0usize; 12];
+    for &w in &warm_steps {
+        hist[(w as usize).min(11)] += 1;
+    }
+    println!("warm steps histogram (0..10, 11+): {hist:?}");
 }

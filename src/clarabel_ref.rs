@@ -11,6 +11,8 @@
 //! The local frames are built here from the problem format (tangent, normal × tangent,
 //! normal), independently of the solver's own setup.
 
+#![allow(clippy::needless_range_loop)] // index loops mirror the matrix formulas
+
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,

@@ -3,3 +3,4 @@
 
 pub mod clarabel_ref;
 pub mod corpus;
+pub mod random_grasp;

@@ -99,7 +99,7 @@ fn run(file: &str, rel_tol: f64) -> Tally {
             (Some("infeasible"), Status::PracticallyInfeasible) => {
                 tally.practically_infeasible += 1;
                 let wscale = common::norm(&p.wrench).max(1e-300);
-                if !(sol.lower_bound > 1e8 * wscale) {
+                if sol.lower_bound.is_nan() || sol.lower_bound <= 1e8 * wscale {
                     fail(format!(
                         "practically infeasible with bound only {}",
                         sol.lower_bound

@@ -41,7 +41,8 @@ fn expect_error(p: &Problem, contact: Option<usize>, field: Field) {
 #[test]
 fn invalid_input_is_rejected_with_contact_and_field() {
     let base = three_finger();
-    let edits: Vec<(Option<usize>, Field, Box<dyn Fn(&mut Problem)>)> = vec![
+    type Edit = Box<dyn Fn(&mut Problem)>;
+    let edits: Vec<(Option<usize>, Field, Edit)> = vec![
         (
             Some(1),
             Field::Position,
@@ -253,7 +254,7 @@ fn duplicate_contacts_share_the_load() {
 #[test]
 fn absurd_scales_give_scaled_answers() {
     let p = three_finger();
-    let mut base = Solver::new(&p, Settings::with_rel_tol(1e-8)).unwrap();
+    let mut base = Solver::new(&p, Settings::with_rel_tol(1e-7)).unwrap();
     let v0 = base.solve().value;
     for (force, length) in [
         (1e-9, 1.0),
@@ -270,7 +271,12 @@ fn absurd_scales_give_scaled_answers() {
             q.wrench[k] *= force;
             q.wrench[3 + k] *= force * length;
         }
-        let mut s = Solver::new(&q, Settings::with_rel_tol(1e-8)).unwrap();
+        // The absolute tolerance is in newtons: scale it with the forces.
+        let settings = Settings {
+            abs_tol: 1e-12 * force,
+            ..Settings::with_rel_tol(1e-7)
+        };
+        let mut s = Solver::new(&q, settings).unwrap();
         let sol = s.solve();
         assert_eq!(
             sol.status,

@@ -2,7 +2,7 @@
 //! solver's internals): forces hold the object, certificates prove infeasibility, dual vectors
 //! prove the reported lower bound.
 
-#![allow(dead_code)]
+#![allow(dead_code, clippy::needless_range_loop)]
 
 use fop::{Certificate, Contact, Objective, Problem, Solution, Status};
 

@@ -78,6 +78,8 @@ pub(crate) fn contact_matrix<const D: usize>(
 pub(crate) struct Frame {
     /// Row transform: internal rows = T · user rows.
     pub t: Matrix6<f64>,
+    /// T⁻ᵀ: maps a dual vector written in user rows (Tᵀv) back to internal rows.
+    pub t_inv_transpose: Matrix6<f64>,
     /// Eigenvalues of the internal AAᵀ (diagonal), zero on null directions.
     pub lambda: Vector6<f64>,
     /// 1 on null directions, 0 elsewhere (added to the reduced Newton matrix).
@@ -125,8 +127,14 @@ impl Frame {
                 null_mask[k] = 1.0;
             }
         }
+        let t = u.transpose() * pre;
+        // T = Uᵀ·P with U orthogonal and P unit lower block-triangular (scaled): invertible.
+        let t_inv_transpose = t
+            .try_inverse()
+            .map_or_else(Matrix6::identity, |inv| inv.transpose());
         Self {
-            t: u.transpose() * pre,
+            t,
+            t_inv_transpose,
             lambda,
             null_mask,
             rank,

@@ -57,8 +57,6 @@ pub(crate) struct Reduced {
     pub sigma: f64,
     pub af: Vector6<f64>,
     pub res2: f64,
-    /// Σ of the blocks' t·c + φ.
-    pub value: f64,
 }
 
 impl Reduced {
@@ -74,7 +72,6 @@ impl Reduced {
             sigma: 0.0,
             af: Vector6::zeros(),
             res2: 0.0,
-            value: 0.0,
         }
     }
 }
@@ -134,7 +131,8 @@ pub(crate) fn cholesky<const D: usize>(m: &SMatrix<f64, D, D>) -> Option<SMatrix
         for k in 0..j {
             d -= l[(j, k)] * l[(j, k)];
         }
-        if !(d > 0.0) {
+        // Also rejects NaN pivots.
+        if d.is_nan() || d <= 0.0 {
             return None;
         }
         let d = d.sqrt();
@@ -164,6 +162,31 @@ pub(crate) fn forward<const D: usize, const C: usize>(
                 s -= l[(i, k)] * b[(k, c)];
             }
             b[(i, c)] = s / l[(i, i)];
+        }
+    }
+}
+
+/// Adds the lower triangle of XᵀX to `m` (the 6×6 sum is symmetric; [`mirror_lower`] fills
+/// the upper half once, after all contacts).
+#[inline(always)]
+fn add_lower_gram<const D: usize>(m: &mut Matrix6<f64>, x: &SMatrix<f64, D, 6>) {
+    for j in 0..6 {
+        for i in j..6 {
+            let mut s = 0.0;
+            for k in 0..D {
+                s += x[(k, i)] * x[(k, j)];
+            }
+            m[(i, j)] += s;
+        }
+    }
+}
+
+/// Copies the lower triangle of `m` onto its upper triangle.
+#[inline(always)]
+pub(crate) fn mirror_lower(m: &mut Matrix6<f64>) {
+    for j in 0..6 {
+        for i in j + 1..6 {
+            m[(j, i)] = m[(i, j)];
         }
     }
 }
@@ -205,6 +228,8 @@ pub(crate) struct Group<C, const D: usize> {
     pub u: Vec<f64>,
     /// Forces of the last solution (internal units of that solve), for warm starts.
     pub f_prev: Vec<SVector<f64, D>>,
+    /// Local epigraph slack u_i − ‖f_i‖ of the last solution, for warm starts.
+    pub u_slack_prev: Vec<f64>,
     pub scratch: Vec<Scratch<D>>,
 }
 
@@ -222,6 +247,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
             f: Vec::with_capacity(n),
             u: Vec::with_capacity(n),
             f_prev: Vec::with_capacity(n),
+            u_slack_prev: Vec::with_capacity(n),
             scratch: Vec::with_capacity(n),
         }
     }
@@ -252,6 +278,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         self.f.push(SVector::zeros());
         self.u.push(0.0);
         self.f_prev.push(SVector::zeros());
+        self.u_slack_prev.push(0.0);
         self.scratch.push(Scratch::default());
     }
 
@@ -293,6 +320,15 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
     pub fn set_least_norm(&mut self, lw: &Vector6<f64>) {
         for i in 0..self.len() {
             self.f[i] = -(self.a[i].transpose() * lw);
+        }
+    }
+
+    /// Sets the step direction towards the least-norm forces −A_iᵀ Λ⁺ w (local scalars fixed).
+    pub fn direct_to_least_norm(&mut self, lw: &Vector6<f64>) {
+        for i in 0..self.len() {
+            let sc = &mut self.scratch[i];
+            sc.df = -(self.a[i].transpose() * lw) - self.f[i];
+            sc.du = 0.0;
         }
     }
 
@@ -389,9 +425,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
             let a = &self.a[i];
             let f = &self.f[i];
             let d = K::block(&self.cones[i], &self.bounds[i], f, self.u[i], s, t);
-            let at = a.transpose();
-            let rf = d.g + at * nu;
-            acc.value += K::value(&self.cones[i], &self.bounds[i], f, self.u[i], s, t);
+            let rf = d.g + a.tr_mul(nu);
             let sc = &mut self.scratch[i];
             sc.g = d.g;
             let mut h = d.h;
@@ -400,7 +434,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
             if K::LOCAL {
                 // Eliminate the local scalar inside the block: a rank-one update.
                 let inv = 1.0 / d.huu;
-                h -= d.hfu * d.hfu.transpose() * inv;
+                h = K::local_reduced(&d, f, self.u[i]);
                 r -= d.hfu * (d.gu * inv);
                 sc.hfu = d.hfu;
                 sc.huu = d.huu;
@@ -410,17 +444,16 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
             let Some(l) = cholesky(&h) else {
                 return false;
             };
-            let mut x = at;
+            let mut x = a.transpose();
             forward(&l, &mut x);
             let mut rho = SMatrix::<f64, D, 1>::from(r);
             forward(&l, &mut rho);
-            let xt = x.transpose();
-            acc.s22 += xt * x;
-            acc.xtrho += xt * rho;
+            add_lower_gram(&mut acc.s22, &x);
+            acc.xtrho += x.tr_mul(&rho);
             if K::SHARED {
                 let mut z = SMatrix::<f64, D, 1>::from(d.q);
                 forward(&l, &mut z);
-                acc.s21 += xt * z;
+                acc.s21 += x.tr_mul(&z);
                 let ztz = z.norm_squared();
                 acc.ztz += ztz;
                 acc.ztrho += z.dot(&rho);
@@ -605,8 +638,10 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
 
     /// Largest ‖f_i‖ and f_z,i (for initialising epigraph scalars).
     pub fn max_norm_and_fz(&self) -> (f64, f64) {
-        let mut m = Values::default();
-        m.max_fz = f64::NEG_INFINITY;
+        let mut m = Values {
+            max_fz: f64::NEG_INFINITY,
+            ..Values::default()
+        };
         self.values(&mut m);
         (m.max_norm, m.max_fz)
     }
@@ -635,6 +670,24 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
     /// Saves the current forces for a later warm start.
     pub fn save(&mut self) {
         self.f_prev.copy_from_slice(&self.f);
+        for i in 0..self.len() {
+            self.u_slack_prev[i] = self.u[i] - self.f[i].norm();
+        }
+    }
+
+    /// Local epigraph scalars for a warm start: the current force norms plus the last
+    /// solution's slacks (rescaled by `ratio`), which keeps each block near its central
+    /// point; `margin`/`floor` as in [`Self::init_local`] where no usable slack was saved.
+    pub fn restore_local(&mut self, ratio: f64, margin: f64, floor: f64) {
+        for i in 0..self.len() {
+            let n = self.f[i].norm();
+            let slack = self.u_slack_prev[i] * ratio;
+            self.u[i] = if slack > 0.0 {
+                n + slack
+            } else {
+                (1.0 + margin) * n + floor
+            };
+        }
     }
 
     /// Restores the saved forces, rescaled by `ratio` (old scale / new scale).

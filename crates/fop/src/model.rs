@@ -195,10 +195,14 @@ impl ContactModel<4> for SoftContact {
 mod tests {
     use super::*;
 
-    /// Brute-force distance to K*: minimise over a dense sample of the boundary.
+    /// Brute-force distance to K*: zero inside, else the minimum over a dense sample of the
+    /// boundary rays.
     fn brute_soft(c: &SoftContact, y: &SVector<f64, 4>) -> f64 {
-        let mut best = y.norm(); // distance to the apex
         let w4 = 1.0 / c.sigma;
+        if y[2] >= c.mu * (y[0] * y[0] + y[1] * y[1] + w4 * y[3] * y[3]).sqrt() {
+            return 0.0; // inside K*
+        }
+        let mut best = y.norm(); // distance to the apex
         let n = 200;
         for a in 0..n {
             for b in 0..n / 2 {

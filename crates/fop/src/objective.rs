@@ -128,21 +128,19 @@ pub(crate) trait Mode {
         t: f64,
     ) -> BlockDerivs<D>;
 
-    /// This block's part of t·c + φ at a point inside the domain.
-    fn value<C: ContactModel<D>, const D: usize>(
-        cone: &C,
-        bounds: &Bounds,
-        f: &SVector<f64, D>,
-        u: f64,
-        s: f64,
-        t: f64,
-    ) -> f64;
-
-    /// The shared scalar's own terms of t·c + φ.
-    fn shared_value(s: f64, t: f64) -> f64;
-
     /// Gradient and Hessian of the shared scalar's own terms (t·s and its barriers).
     fn shared_terms(s: f64, t: f64) -> (f64, f64);
+
+    /// The block Hessian with the local scalar u eliminated, H_ff − h_fu h_fuᵀ/h_uu. The
+    /// default subtracts; modes whose local barrier makes that cancel override it.
+    #[inline(always)]
+    fn local_reduced<const D: usize>(
+        d: &BlockDerivs<D>,
+        _f: &SVector<f64, D>,
+        _u: f64,
+    ) -> SMatrix<f64, D, D> {
+        d.h - d.hfu * d.hfu.transpose() * (1.0 / d.huu)
+    }
 
     /// This block's contribution to the Schur complement of the shared scalar,
     /// ∂²/∂s² − qᵀH⁻¹q, computed without cancellation; None to use the plain difference.
@@ -268,6 +266,7 @@ fn linear_root(g0: f64, g1: f64) -> f64 {
 
 /// Longest step keeping the (shifted) cone and bounds strictly feasible.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn base_max_step<C: ContactModel<D>, const D: usize>(
     cone: &C,
     b: &Bounds,
@@ -365,25 +364,6 @@ fn square_change<const D: usize>(f: &SVector<f64, D>, df: &SVector<f64, D>, gamm
     gamma * (2.0 * f.dot(df) + gamma * df.norm_squared())
 }
 
-/// −log of the cone and (shifted) bound slacks.
-#[inline(always)]
-fn base_value<C: ContactModel<D>, const D: usize>(
-    cone: &C,
-    b: &Bounds,
-    fc: &SVector<f64, D>,
-    fz: f64,
-    shift: f64,
-) -> f64 {
-    let mut v = -cone.cone_value(fc).ln();
-    if b.max.is_finite() {
-        v -= (b.max - fz + shift).ln();
-    }
-    if b.min.is_finite() {
-        v -= (fz - b.min + shift).ln();
-    }
-    v
-}
-
 /// Weight of the phase I regularisation ρ(t)·‖f_i‖², ρ = PHASE1_REG/t.
 ///
 /// Without it the phase I barrier is unbounded below whenever internal forces exist that lie
@@ -462,25 +442,6 @@ impl Mode for PhaseOne {
             d.hss += m * m;
         }
         d
-    }
-
-    #[inline(always)]
-    fn value<C: ContactModel<D>, const D: usize>(
-        cone: &C,
-        b: &Bounds,
-        f: &SVector<f64, D>,
-        _u: f64,
-        s: f64,
-        t: f64,
-    ) -> f64 {
-        let mut fc = *f;
-        fc[NORMAL] += s;
-        base_value(cone, b, &fc, f[NORMAL], s) + phase1_reg(t) * f.norm_squared()
-    }
-
-    #[inline(always)]
-    fn shared_value(s: f64, t: f64) -> f64 {
-        t * s - (s + 1.0).ln()
     }
 
     #[inline(always)]
@@ -584,23 +545,6 @@ impl Mode for MaxForce {
         d.gs = gs;
         d.hss = hss;
         d
-    }
-
-    #[inline(always)]
-    fn value<C: ContactModel<D>, const D: usize>(
-        cone: &C,
-        b: &Bounds,
-        f: &SVector<f64, D>,
-        _u: f64,
-        s: f64,
-        _t: f64,
-    ) -> f64 {
-        base_value(cone, b, f, f[NORMAL], 0.0) - (s * s - f.norm_squared()).ln()
-    }
-
-    #[inline(always)]
-    fn shared_value(s: f64, t: f64) -> f64 {
-        t * s
     }
 
     #[inline(always)]
@@ -720,23 +664,6 @@ impl Mode for MaxNormal {
     }
 
     #[inline(always)]
-    fn value<C: ContactModel<D>, const D: usize>(
-        cone: &C,
-        b: &Bounds,
-        f: &SVector<f64, D>,
-        _u: f64,
-        s: f64,
-        _t: f64,
-    ) -> f64 {
-        base_value(cone, b, f, f[NORMAL], 0.0) - (s - f[NORMAL]).ln()
-    }
-
-    #[inline(always)]
-    fn shared_value(s: f64, t: f64) -> f64 {
-        t * s
-    }
-
-    #[inline(always)]
     fn max_step<C: ContactModel<D>, const D: usize>(
         cone: &C,
         b: &Bounds,
@@ -824,6 +751,7 @@ impl Mode for SumForce {
         let mut d = BlockDerivs::zero();
         add_cone(cone, f, &mut d);
         add_bounds(b, f[NORMAL], &mut d);
+        d.hc = d.h;
         let (g, h, q, gu, huu) = epigraph(f, u);
         d.g += g;
         d.h += h;
@@ -833,21 +761,26 @@ impl Mode for SumForce {
         d
     }
 
+    /// For −log(u² − ‖f‖²) the reduced Hessian has the closed form
+    /// a(I − f̂f̂ᵀ) + 2/(u² + ‖f‖²)·f̂f̂ᵀ with a = 2/(u² − ‖f‖²): the subtraction
+    /// (a + a²‖f‖²) − a⁴u²‖f‖²/h_uu, whose terms grow like t² near the optimum, never happens.
     #[inline(always)]
-    fn value<C: ContactModel<D>, const D: usize>(
-        cone: &C,
-        b: &Bounds,
+    fn local_reduced<const D: usize>(
+        d: &BlockDerivs<D>,
         f: &SVector<f64, D>,
         u: f64,
-        _s: f64,
-        t: f64,
-    ) -> f64 {
-        base_value(cone, b, f, f[NORMAL], 0.0) - (u * u - f.norm_squared()).ln() + t * u
-    }
-
-    #[inline(always)]
-    fn shared_value(_s: f64, _t: f64) -> f64 {
-        0.0
+    ) -> SMatrix<f64, D, D> {
+        let nf2 = f.norm_squared();
+        let a = 2.0 / (u * u - nf2);
+        let along = 2.0 / (u * u + nf2);
+        let mut h = d.hc;
+        for k in 0..D {
+            h[(k, k)] += a;
+        }
+        if nf2 > 0.0 {
+            h += f * f.transpose() * ((along - a) / nf2);
+        }
+        h
     }
 
     #[inline(always)]
@@ -941,23 +874,6 @@ impl Mode for SumSquares {
             d.h[(k, k)] += 2.0 * t;
         }
         d
-    }
-
-    #[inline(always)]
-    fn value<C: ContactModel<D>, const D: usize>(
-        cone: &C,
-        b: &Bounds,
-        f: &SVector<f64, D>,
-        _u: f64,
-        _s: f64,
-        t: f64,
-    ) -> f64 {
-        base_value(cone, b, f, f[NORMAL], 0.0) + t * f.norm_squared()
-    }
-
-    #[inline(always)]
-    fn shared_value(_s: f64, _t: f64) -> f64 {
-        0.0
     }
 
     #[inline(always)]

@@ -31,7 +31,7 @@ impl Default for Settings {
             abs_tol: 1e-9,
             max_newton_steps: 200,
             warm_start: true,
-            warm_start_max_steps: 6,
+            warm_start_max_steps: 8,
             upper_target: None,
             lower_target: None,
         }

@@ -7,7 +7,7 @@
 use nalgebra::{Matrix6, Vector3, Vector6};
 
 use crate::frame::{Frame, contact_matrix, contact_rotation};
-use crate::group::{DualParts, Group, Reduced, Residual, Values};
+use crate::group::{DualParts, Group, Reduced, Residual, Values, mirror_lower};
 use crate::model::{PointContact, SoftContact};
 use crate::objective::{MaxForce, MaxNormal, Mode, PhaseOne, SumForce, SumSquares};
 use crate::problem::{
@@ -18,15 +18,23 @@ use crate::solution::{Solution, Status, Steps};
 
 /// Relative margin by which a warm start pushes forces inside their cones.
 const WARM_MARGIN: f64 = 1e-4;
-/// A warm start begins at the previous final t divided by this.
-const WARM_T_BACKOFF: f64 = 1.0;
+/// Rounds of equilibrium correction and cone push a warm start tries for a feasible start.
+const WARM_PROJECTIONS: usize = 8;
+/// Smallest normal force (internal units, relative to the wrench) a warm start leaves.
+const WARM_FLOOR: f64 = 1e-4;
 
 /// Fraction of the longest feasible step a line search starts from.
 const FRACTION_TO_BOUNDARY: f64 = 0.9;
+/// Phase II's fraction to the boundary: lower than phase I's, because a block cut to a tenth
+/// of its slack at a large t needs many Newton steps to move back to the central path.
+const PHASE2_FRACTION_TO_BOUNDARY: f64 = 0.8;
+/// Fraction of the way to the cone boundary a phase I result moves towards the least-norm
+/// forces before phase II.
+const LEAST_NORM_PULL: f64 = 0.5;
 /// Phase II's first t aims at a central point this fraction of the start value from optimal.
 const PHASE2_START_GAP: f64 = 0.1;
 /// Newton decrement² below which phase II counts as centred and t grows.
-const CENTERED: f64 = 10.0;
+const CENTERED: f64 = 2.0;
 /// Factor by which phase II's t grows once centred (capped at the target t).
 const T_GROWTH: f64 = 30.0;
 
@@ -84,13 +92,15 @@ struct Direction {
 #[derive(Clone, Copy, Debug)]
 struct WarmState {
     scale: f64,
-    s: f64,
+    /// Shared epigraph slack of the last solution: s − max‖f_i‖ (max_force) or
+    /// s − max f_z,i (max_normal), internal units of that solve.
+    s_slack: f64,
     t: f64,
-    /// Normalised internal dual vector of the last solve (its own frame).
-    v: Vector6<f64>,
-    /// ν/t of the last solve's final iterate.
-    nu_over_t: Vector6<f64>,
-    frame_epoch: u64,
+    /// Normalised dual vector of the last solve in user rows (Tᵀv, internal scale), so it
+    /// survives a change of frame when a contact moves.
+    v_rows: Vector6<f64>,
+    /// ν/t of the last solve's final iterate, in user rows like `v_rows`.
+    nu_over_t_rows: Vector6<f64>,
 }
 
 /// The grasp force optimizer for one grasp: build once, then solve, update and re-solve.
@@ -122,7 +132,6 @@ pub struct Solver {
     /// Where each user contact lives: (is_soft, index in its group).
     slots: Vec<(bool, usize)>,
     frame: Frame,
-    frame_epoch: u64,
     w_user: Vector6<f64>,
     /// Internal wrench T w / S with null components removed.
     w: Vector6<f64>,
@@ -192,7 +201,6 @@ impl Solver {
             soft,
             slots,
             frame: Frame::new(&Vector3::zeros(), 0.0, &Matrix6::identity()),
-            frame_epoch: 0,
             w_user: Vector6::from(problem.wrench),
             w: Vector6::zeros(),
             w_null: Vector6::zeros(),
@@ -339,16 +347,17 @@ impl Solver {
         self.warm = None;
     }
 
-    /// Dual bound the last solution's dual vector proves for the current wrench, without any
-    /// Newton step (for dual short-circuiting over families of problems). None before a
-    /// successful solve or after the geometry changed.
+    /// Dual bound the last solution's dual vector proves for the current wrench and contacts,
+    /// without any Newton step (for dual short-circuiting over families of problems). None
+    /// before a successful solve or when the wrench has a component the contacts cannot reach.
     pub fn warm_dual_bound(&mut self) -> Option<f64> {
         let warm = self.warm?;
-        if warm.frame_epoch != self.frame_epoch || !self.w_null.iter().all(|x| *x == 0.0) {
+        if !self.w_null.iter().all(|x| *x == 0.0) {
             return None;
         }
-        let parts = self.dual_parts(&warm.v, f64::INFINITY, 0.0);
-        let n = warm.v.dot(&self.w) + parts.bound_term;
+        let v = self.rows_to_internal(&warm.v_rows);
+        let parts = self.dual_parts(&v, f64::INFINITY, 0.0);
+        let n = v.dot(&self.w) + parts.bound_term;
         let (b, _) = self.bound_from(n, &parts);
         Some(b * self.scale.powi(self.degree()))
     }
@@ -373,7 +382,6 @@ impl Solver {
             / n;
         let gram = self.point.gram_user() + self.soft.gram_user();
         self.frame = Frame::new(&c, l2, &gram);
-        self.frame_epoch += 1;
         self.rescale();
     }
 
@@ -471,7 +479,7 @@ impl Solver {
             }
         }
         match self.phase_one() {
-            Outcome::Feasible => {}
+            Outcome::Feasible => self.pull_toward_least_norm(),
             Outcome::Done(status) => return status,
             Outcome::WarmFailed => return Status::NumericalTrouble,
         }
@@ -518,6 +526,48 @@ impl Solver {
         if self.objective == Objective::SumForce {
             self.point.init_local(0.1, 1e-3);
             self.soft.init_local(0.1, 1e-3);
+        }
+    }
+
+    /// Epigraph scalars for a warm start: the current forces' max plus the last solution's
+    /// slack, so the start is as central as the last solution was (a fresh 10% margin would
+    /// cost several damped Newton steps at a large t).
+    fn warm_epigraph(&mut self, s_slack: f64, ratio: f64) {
+        self.init_epigraph();
+        let (pn, pz) = self.point.max_norm_and_fz();
+        let (sn, sz) = self.soft.max_norm_and_fz();
+        if s_slack > 0.0 {
+            match self.objective {
+                Objective::MaxForce => self.it.s = pn.max(sn) + s_slack,
+                Objective::MaxNormal => self.it.s = pz.max(sz) + s_slack,
+                _ => {}
+            }
+        }
+        if self.objective == Objective::SumForce {
+            self.point.restore_local(ratio, 0.1, 1e-3);
+            self.soft.restore_local(ratio, 0.1, 1e-3);
+        }
+    }
+
+    /// Moves a strictly feasible force part of the way towards the least-norm forces, which
+    /// satisfy the same equilibrium: phase I ends anywhere inside the cones, often with forces
+    /// several times the optimum, and this straight-line move (staying strictly inside)
+    /// saves phase II its first, heavily damped steps.
+    fn pull_toward_least_norm(&mut self) {
+        if self.solution.steps.phase1 == 0 {
+            return; // already the least-norm forces
+        }
+        let lw = self.lambda_pinv(&self.w);
+        self.point.direct_to_least_norm(&lw);
+        self.soft.direct_to_least_norm(&lw);
+        let gmax = self
+            .point
+            .max_step::<SumSquares>(0.0, 0.0)
+            .min(self.soft.max_step::<SumSquares>(0.0, 0.0));
+        let gamma = (LEAST_NORM_PULL * gmax).min(1.0);
+        if gamma > 0.0 {
+            self.point.step(gamma);
+            self.soft.step(gamma);
         }
     }
 
@@ -601,7 +651,6 @@ impl Solver {
         let (gs, hss) = K::shared_terms(s, t);
         acc.gs += gs;
         acc.hss += hss;
-        acc.value += K::shared_value(s, t);
         let rp = acc.af + self.w;
         let rs = if K::SHARED { acc.gs } else { 0.0 };
         let norm = (acc.res2 + rs * rs + rp.norm_squared()).sqrt();
@@ -619,11 +668,13 @@ impl Solver {
         } else {
             1.0
         };
-        if !(s11 > 0.0) {
+        if s11.is_nan() || s11 <= 0.0 {
             return None;
         }
         let b1 = -rs + acc.ztrho;
-        let mut m = acc.s22 + acc.s21 * acc.s21.transpose() / s11;
+        let mut s22 = acc.s22;
+        mirror_lower(&mut s22);
+        let mut m = s22 + acc.s21 * acc.s21.transpose() / s11;
         for k in 0..6 {
             m[(k, k)] += self.frame.null_mask[k];
         }
@@ -649,18 +700,20 @@ impl Solver {
     /// Backtracking line search and step. From a point satisfying equilibrium, the feasible
     /// Newton method: Armijo on t·c + φ, and ν jumps to its Newton estimate. Otherwise the
     /// infeasible-start method of §IV-C: the residual norm must fall by (1 − αγ).
-    fn line_search<K: Mode>(&mut self, dir: &Direction, r0: f64, feasible: bool) -> Option<f64> {
+    fn line_search<K: Mode>(
+        &mut self,
+        dir: &Direction,
+        r0: f64,
+        feasible: bool,
+        fraction: f64,
+    ) -> Option<f64> {
         let Iterate { nu, s, t } = self.it;
         let Direction { dnu, ds, slope } = *dir;
         // Fraction to the boundary: never aim past 99% of the longest feasible step.
         let gmax = K::shared_max_step(s, ds)
             .min(self.point.max_step::<K>(s, ds))
             .min(self.soft.max_step::<K>(s, ds));
-        let mut gamma = if gmax > 1.0 {
-            1.0
-        } else {
-            FRACTION_TO_BOUNDARY * gmax
-        };
+        let mut gamma = if gmax > 1.0 { 1.0 } else { fraction * gmax };
         loop {
             let s1 = s + gamma * ds;
             let accept = if !K::shared_interior(s1) {
@@ -756,7 +809,10 @@ impl Solver {
                     return Outcome::Done(Status::PracticallyInfeasible);
                 }
             }
-            if self.line_search::<PhaseOne>(&dir, r0, feasible).is_none() {
+            if self
+                .line_search::<PhaseOne>(&dir, r0, feasible, FRACTION_TO_BOUNDARY)
+                .is_none()
+            {
                 return Outcome::Done(Status::NumericalTrouble);
             }
             if self.it.s < 0.0 {
@@ -823,7 +879,8 @@ impl Solver {
                 }
                 // Never aim at a central point whose gap is above the one we already have.
             }
-            if self.line_search::<K>(&dir, r0, feasible).is_none() {
+            let g = self.line_search::<K>(&dir, r0, feasible, PHASE2_FRACTION_TO_BOUNDARY);
+            if g.is_none() {
                 return Outcome::Done(Status::NumericalTrouble);
             }
             if next_t > self.it.t {
@@ -840,13 +897,19 @@ impl Solver {
         self.solution.lower_bound = bound * unit;
         let vu = self.frame.t.transpose() * vnorm * self.scale.powi(deg - 1);
         self.solution.dual = vu.into();
+        let (pn, pz) = self.point.max_norm_and_fz();
+        let (sn, sz) = self.soft.max_norm_and_fz();
+        let s_slack = match self.objective {
+            Objective::MaxForce => self.it.s - pn.max(sn),
+            Objective::MaxNormal => self.it.s - pz.max(sz),
+            _ => 0.0,
+        };
         self.warm = Some(WarmState {
             scale: self.scale,
-            s: self.it.s,
+            s_slack,
             t: self.it.t,
-            v: *vnorm,
-            nu_over_t: self.it.nu / self.it.t,
-            frame_epoch: self.frame_epoch,
+            v_rows: self.frame.t.transpose() * vnorm,
+            nu_over_t_rows: self.frame.t.transpose() * (self.it.nu / self.it.t),
         });
         self.point.save();
         self.soft.save();
@@ -858,25 +921,40 @@ impl Solver {
         let ratio = ws.scale / self.scale;
         self.point.restore(ratio);
         self.soft.restore(ratio);
-        let r = self.point.af() + self.soft.af() + self.w;
-        let lr = self.lambda_pinv(&r);
-        self.point.correct(&lr);
-        self.soft.correct(&lr);
-        self.point.push_inside(WARM_MARGIN, 1e-6);
-        self.soft.push_inside(WARM_MARGIN, 1e-6);
-        self.init_epigraph();
+        // Alternate projections onto the new equilibrium (least-norm correction) and into
+        // the cones (raise f_z): usually one round; if a force still sticks out after the
+        // last round, phase II starts infeasible and its Newton steps restore equilibrium.
+        for _ in 0..WARM_PROJECTIONS {
+            let r = self.point.af() + self.soft.af() + self.w;
+            let lr = self.lambda_pinv(&r);
+            self.point.correct(&lr);
+            self.soft.correct(&lr);
+            let moved_point = self.point.push_inside(WARM_MARGIN, WARM_FLOOR);
+            let moved_soft = self.soft.push_inside(WARM_MARGIN, WARM_FLOOR);
+            if !(moved_point || moved_soft) {
+                break;
+            }
+        }
+        self.warm_epigraph(ws.s_slack * ratio, ratio);
         let deg = self.degree();
         let t_scale = (self.scale / ws.scale).powi(deg);
-        // Re-centre one t-growth below the last solve's final t, then follow the path up.
-        self.it.t = ws.t * t_scale / WARM_T_BACKOFF;
-        self.it.nu = if ws.frame_epoch == self.frame_epoch {
-            ws.nu_over_t * self.it.t
-        } else {
-            Vector6::zeros()
-        };
-        let _ = ws.s;
+        // The last solve's final t: its central point already meets the tolerance.
+        self.it.t = ws.t * t_scale;
+        self.it.nu = self.rows_to_internal(&ws.nu_over_t_rows) * self.it.t;
         let budget = self.settings.warm_start_max_steps;
         self.phase_two_dispatch(budget)
+    }
+
+    /// A dual vector stored in user rows, in the current internal rows (null directions,
+    /// where no contact acts, zeroed).
+    fn rows_to_internal(&self, rows: &Vector6<f64>) -> Vector6<f64> {
+        let mut v = self.frame.t_inv_transpose * rows;
+        for k in 0..6 {
+            if self.frame.null_mask[k] != 0.0 {
+                v[k] = 0.0;
+            }
+        }
+        v
     }
 
     /// Λ⁺ r: pseudo-inverse of the (diagonal) internal AAᵀ.

@@ -383,10 +383,10 @@ impl Client {
         if response.number_of_server_connections() == 0 {
             return Err(ClientError::NoServer);
         }
-        if self.server_event_mode {
-            if let Some(w) = &self.wake {
-                let _ = w.notify();
-            }
+        if self.server_event_mode
+            && let Some(w) = &self.wake
+        {
+            let _ = w.notify();
         }
         self.in_flight = Some(InFlight {
             response,

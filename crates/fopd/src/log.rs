@@ -762,19 +762,20 @@ impl WriterState {
             }
             _ => {}
         }
-        if ok && rec.request.kind != kind::UNREGISTER {
-            if let Some(s) = self.sessions.get_mut(&rec.response.session) {
-                let period = self.cfg.scene_period_ms * 1_000_000;
-                if s.last_scene_ns == 0 || rec.t_ns >= s.last_scene_ns + period {
-                    s.last_scene_ns = rec.t_ns;
-                    let json = scene_json(
-                        rec.response.session,
-                        rec.t_ns,
-                        &s.contacts,
-                        rec.response.force_slice(),
-                    );
-                    f.write(f.ch_scene, rec.t_ns, json.as_bytes())?;
-                }
+        if ok
+            && rec.request.kind != kind::UNREGISTER
+            && let Some(s) = self.sessions.get_mut(&rec.response.session)
+        {
+            let period = self.cfg.scene_period_ms * 1_000_000;
+            if s.last_scene_ns == 0 || rec.t_ns >= s.last_scene_ns + period {
+                s.last_scene_ns = rec.t_ns;
+                let json = scene_json(
+                    rec.response.session,
+                    rec.t_ns,
+                    &s.contacts,
+                    rec.response.force_slice(),
+                );
+                f.write(f.ch_scene, rec.t_ns, json.as_bytes())?;
             }
         }
         Ok(())

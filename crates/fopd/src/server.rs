@@ -149,10 +149,10 @@ impl Daemon {
         ready: &Option<std::sync::mpsc::Sender<Result<Vec<PathBuf>, String>>>,
     ) -> Result<RunSummary, ServerError> {
         let cfg = self.cfg.clone();
-        if let Some(cpu) = cfg.server_cpu {
-            if let Err(e) = config::pin_current_thread(cpu) {
-                eprintln!("fopd: cannot pin server thread to CPU {cpu}: {e}");
-            }
+        if let Some(cpu) = cfg.server_cpu
+            && let Err(e) = config::pin_current_thread(cpu)
+        {
+            eprintln!("fopd: cannot pin server thread to CPU {cpu}: {e}");
         }
         let node = NodeBuilder::new()
             .create::<ipc::Service>()
@@ -258,7 +258,7 @@ impl Daemon {
                 continue;
             }
             idle_spins = idle_spins.wrapping_add(1);
-            if idle_spins % 256 == 0 || cfg.mode == ServerMode::Event {
+            if idle_spins.is_multiple_of(256) || cfg.mode == ServerMode::Event {
                 if self.stop.requested()
                     || iceoryx2_bb_posix::signal::SignalHandler::termination_requested()
                 {
@@ -343,10 +343,10 @@ impl Core<'_> {
         if let Err(e) = response.send() {
             eprintln!("fopd: send failed: {e:?}");
         }
-        if let Some(i) = notify_slot {
-            if let Some(n) = &self.slots[i].notifier {
-                let _ = n.notify();
-            }
+        if let Some(i) = notify_slot
+            && let Some(n) = &self.slots[i].notifier
+        {
+            let _ = n.notify();
         }
         let handle_ns = t0.elapsed().as_nanos() as u64;
         let contacts_len = req.contacts.len() as u64;
@@ -545,11 +545,11 @@ impl Core<'_> {
             return;
         }
         for i in 0..self.slots.len() {
-            if let Some(o) = self.slots[i].owner {
-                if !self.live_clients.contains(&o) {
-                    self.free(i);
-                    self.summary.clients_reaped += 1;
-                }
+            if let Some(o) = self.slots[i].owner
+                && !self.live_clients.contains(&o)
+            {
+                self.free(i);
+                self.summary.clients_reaped += 1;
             }
         }
     }

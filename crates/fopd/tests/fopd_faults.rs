@@ -94,6 +94,9 @@ fn garbage_requests_get_error_responses_and_the_daemon_keeps_serving() {
 }
 
 #[test]
+// The victim is SIGKILLed and waited for below; a failed assertion before that leaves it to
+// the test harness.
+#[allow(clippy::zombie_processes)]
 fn sigkilled_client_does_not_disturb_others_and_is_reaped() {
     let (service, dir) = unique("sigkill-client");
     let mut daemon = DaemonProcess::spawn(&service, &dir, &["--mode", "event"]);

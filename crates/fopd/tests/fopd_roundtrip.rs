@@ -79,7 +79,7 @@ fn round_trip(mode: ServerMode, wait: WaitMode, name: &str) {
     assert_eq!(log.records, n as u64 + 2);
 
     // Read the MCAP file back.
-    let files = mcap_files(&log.files[0].parent().unwrap().to_path_buf());
+    let files = mcap_files(log.files[0].parent().unwrap());
     assert_eq!(files, log.files);
     let (reqs, complete) = read_topic(&files[0], TOPIC_REQUEST).unwrap();
     assert!(complete);
@@ -112,7 +112,7 @@ fn round_trip(mode: ServerMode, wait: WaitMode, name: &str) {
     }
     let scene: serde_json::Value = serde_json::from_slice(&scenes[0]).unwrap();
     assert_eq!(scene["entities"][0]["arrows"].as_array().unwrap().len(), 3);
-    let _ = std::fs::remove_dir_all(&d_dir(&log.files[0]));
+    let _ = std::fs::remove_dir_all(d_dir(&log.files[0]));
 }
 
 fn d_dir(p: &std::path::Path) -> std::path::PathBuf {
