@@ -3,7 +3,7 @@
 use std::io::{BufWriter, Write};
 use std::process::ExitCode;
 
-use fop_models::format::read_problems;
+use fop_models::format::{Entry, read_problems};
 use fop_models::result::SolveRecord;
 
 use crate::common::{
@@ -25,6 +25,36 @@ pub struct Args {
     pub objective: Option<fop::Objective>,
 }
 
+/// How one document ended, for the exit code.
+enum Outcome {
+    Solved,
+    Failed,
+    BadInput(String),
+}
+
+/// Solves one document into its JSON result line.
+fn solve_entry(entry: &Entry, args: &Args, settings: &fop::Settings) -> (String, Outcome) {
+    match &entry.problem {
+        Err(e) => {
+            let record = SolveRecord::error(None, Some(entry.line), e.to_string());
+            (record.to_json_line(), Outcome::BadInput(e.to_string()))
+        }
+        Ok(file) => {
+            let mut file = file.clone();
+            if let Some(o) = args.objective {
+                file.objective = Some(o);
+            }
+            let r = solve_file(&file, settings, Some(entry.line));
+            let outcome = if r.status == "error" {
+                Outcome::Failed
+            } else {
+                Outcome::Solved
+            };
+            (r.to_json_line(), outcome)
+        }
+    }
+}
+
 /// Runs `fop solve`. A malformed document gets an `error` line (and a message on stderr)
 /// while the other documents are still solved; the exit code is then 2.
 pub fn run(args: Args) -> ExitCode {
@@ -44,26 +74,36 @@ pub fn run(args: Args) -> ExitCode {
     let settings = args.tolerances.settings();
     let stdout = std::io::stdout();
     let mut out = BufWriter::with_capacity(1 << 16, stdout.lock());
+    // Solve on every core, in contiguous chunks, then write the lines in input order.
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let chunk = entries.len().div_ceil(threads).max(1);
+    let results: Vec<Vec<(String, Outcome)>> = std::thread::scope(|scope| {
+        let workers: Vec<_> = entries
+            .chunks(chunk)
+            .map(|part| {
+                scope.spawn(|| {
+                    part.iter()
+                        .map(|e| solve_entry(e, &args, &settings))
+                        .collect()
+                })
+            })
+            .collect();
+        workers
+            .into_iter()
+            .map(|w| w.join().expect("solver threads do not panic"))
+            .collect()
+    });
     let (mut bad_input, mut failed) = (0usize, 0usize);
-    for entry in entries {
-        let record = match entry.problem {
-            Err(e) => {
+    for (line, outcome) in results.into_iter().flatten() {
+        match outcome {
+            Outcome::BadInput(e) => {
                 eprintln!("fop solve: {name}: {e}");
                 bad_input += 1;
-                SolveRecord::error(None, Some(entry.line), e.to_string())
             }
-            Ok(mut file) => {
-                if let Some(o) = args.objective {
-                    file.objective = Some(o);
-                }
-                let r = solve_file(&file, &settings, Some(entry.line));
-                if r.status == "error" {
-                    failed += 1;
-                }
-                r
-            }
-        };
-        if write_line(&mut out, &record.to_json_line()).is_err() {
+            Outcome::Failed => failed += 1,
+            Outcome::Solved => {}
+        }
+        if write_line(&mut out, &line).is_err() {
             return exit(EXIT_FAILED);
         }
     }
