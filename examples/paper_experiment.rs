@@ -1,6 +1,6 @@
 //! Reproduces the experiment of Boyd & Wegbreit §VIII with fop-models' seeded scene generator
 //! (bars, rods, boxes, barbells; hand of 4 fingers + palm, M = 5, μ = 0.5) at ε_rel = 1%, and
-//! prints the tables beside the paper's figures (markdown, for `docs/bench/family.md`).
+//! prints the tables beside the paper's figures (markdown, for `BENCHMARKS.md`).
 //!
 //! ```text
 //! cargo run --release --example paper_experiment [-- --fops 10000 --boxes 200 --searches 100 --seed 1]

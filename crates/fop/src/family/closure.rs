@@ -50,7 +50,7 @@ pub struct ClosureOptions {
     pub origin: Origin,
     /// Warm-start each unit FOP from the previous one. Default false: consecutive unit
     /// wrenches point in unrelated directions, so a warm start rarely survives (measured in
-    /// `docs/bench/family.md`).
+    /// `BENCHMARKS.md`).
     pub warm_start: bool,
     /// Primal short-circuit: a unit FOP stops as soon as it is provably below the current
     /// largest optimum. G and the verdict are unchanged; the unit optima other than the

@@ -13,7 +13,7 @@
 //!   with zero Newton steps.
 //!
 //! Every family reports the Newton steps it spent ([`FamilyStats`]), so the savings can be
-//! measured (`cargo run --release --example paper_experiment`, `docs/bench/family.md`).
+//! measured (`cargo run --release --example paper_experiment`, `BENCHMARKS.md`).
 //!
 //! | family | entry point |
 //! |---|---|
