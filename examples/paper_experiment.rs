@@ -175,12 +175,15 @@ fn contact_search(scenes: &[Scene]) {
         scenes.len()
     );
     println!("Newton steps per FOP (zero-step dual rejections count as FOPs with 0 steps).\n");
-    println!("| | paper | fop | rejected by target | rejected with 0 steps | final F vs start |");
-    println!("|---|---|---|---|---|---|");
+    println!(
+        "| | paper | fop | rejected by target | rejected with 0 steps | warm start kept | final F vs start |"
+    );
+    println!("|---|---|---|---|---|---|---|");
     let paper = [10.6, 9.7, 4.6, 3.0];
     let step = [0.005, 0.005, 0.005, 0.05, 0.05, 0.05];
     for (k, (name, warm, sc)) in CONFIGS.iter().enumerate() {
         let (mut steps, mut fops, mut target, mut zero) = (0u64, 0usize, 0usize, 0usize);
+        let mut kept = 0usize;
         let mut gain = 0.0;
         let mut counted = 0usize;
         for s in scenes {
@@ -200,18 +203,21 @@ fn contact_search(scenes: &[Scene]) {
             fops += r.stats.fops;
             target += r.stats.short_circuited;
             zero += r.stats.zero_step;
+            kept += r.stats.warm_started;
             let start = r.evaluations[0].value;
             if start.is_finite() && r.value.is_finite() {
                 gain += r.value / start;
                 counted += 1;
             }
         }
+        let solved = fops - zero;
         println!(
-            "| {name} | {} | {:.2} | {:.0}% | {:.0}% | {:.3} |",
+            "| {name} | {} | {:.2} | {:.0}% | {:.0}% | {:.0}% | {:.3} |",
             paper[k],
             steps as f64 / fops as f64,
             100.0 * target as f64 / fops as f64,
             100.0 * zero as f64 / fops as f64,
+            100.0 * kept as f64 / solved.max(1) as f64,
             gain / counted.max(1) as f64
         );
     }
