@@ -49,6 +49,11 @@ const LS_MIN: f64 = 1e-14;
 const NULL_TOL: f64 = 1e-9;
 /// Relative violation of dual-cone membership accepted in a certificate (roundoff only).
 const CERT_TOL: f64 = 1e-12;
+/// Relative violation accepted from the best phase I certificate candidate when phase I can
+/// go no further (step limit, failed line search). The phase I regularisation leaves a dual
+/// error that shrinks only slowly with t, so CERT_TOL may be out of reach; this is still a
+/// hundredth of the 1e-9 an independent check allows.
+const CERT_TOL_FINAL: f64 = 1e-11;
 /// Phase I t grows by this factor whenever its Newton iteration has converged undecided.
 const PHASE1_T_GROWTH: f64 = 8.0;
 /// Phase I gives up deciding when its barrier gap Θ/t falls below this (internal units):
@@ -780,12 +785,14 @@ impl Solver {
         self.it.s = viol + 0.1 * viol.max(0.0) + 1e-2;
         self.it.nu = Vector6::zeros();
         self.it.t = PHASE1_T0 * theta1 / (1.0 + self.it.s);
+        // Best certificate candidate so far: (relative dual-cone violation, v, t, s).
+        let mut best: Option<(f64, Vector6<f64>, f64, f64)> = None;
         loop {
             if self.steps_used() >= self.settings.max_newton_steps {
-                return Outcome::Done(Status::IterationLimit);
+                return self.phase_one_stuck(best, Status::IterationLimit);
             }
             let Some((acc, r0, rp)) = self.assemble::<PhaseOne>() else {
-                return Outcome::Done(Status::NumericalTrouble);
+                return self.phase_one_stuck(best, Status::NumericalTrouble);
             };
             let feasible = self.is_feasible(rp, self.it.s);
             let Some(dir) = self.direction::<PhaseOne>(&acc) else {
@@ -798,9 +805,13 @@ impl Solver {
                 let v = (self.it.nu + dir.dnu) / self.it.t;
                 let parts = self.dual_parts(&v, self.it.t, self.it.s);
                 let n = v.dot(&self.w) + parts.bound_term;
-                if n > 0.0 && parts.sum_dist <= CERT_TOL * parts.sum_norm.max(f64::MIN_POSITIVE) {
+                let violation = parts.sum_dist / parts.sum_norm.max(f64::MIN_POSITIVE);
+                if n > 0.0 && violation <= CERT_TOL {
                     self.write_certificate(&v, self.it.t, self.it.s, false);
                     return Outcome::Done(Status::Infeasible);
+                }
+                if n > 0.0 && best.is_none_or(|b| violation < b.0) {
+                    best = Some((violation, v, self.it.t, self.it.s));
                 }
                 if -dir.slope < DECREMENT_TOL && theta1 / self.it.t < PHASE1_GAP_MIN {
                     let (bound, _) = self.bound_from(n, &parts);
@@ -813,7 +824,7 @@ impl Solver {
                 .line_search::<PhaseOne>(&dir, r0, feasible, FRACTION_TO_BOUNDARY)
                 .is_none()
             {
-                return Outcome::Done(Status::NumericalTrouble);
+                return self.phase_one_stuck(best, Status::NumericalTrouble);
             }
             if self.it.s < 0.0 {
                 return Outcome::Feasible;
@@ -821,6 +832,22 @@ impl Solver {
             if -dir.slope < DECREMENT_TOL {
                 self.it.t *= PHASE1_T_GROWTH;
             }
+        }
+    }
+
+    /// Phase I cannot continue: report the best certificate candidate if it is within
+    /// [`CERT_TOL_FINAL`], else end with `status` (uncertified).
+    fn phase_one_stuck(
+        &mut self,
+        best: Option<(f64, Vector6<f64>, f64, f64)>,
+        status: Status,
+    ) -> Outcome {
+        match best {
+            Some((violation, v, t, s)) if violation <= CERT_TOL_FINAL => {
+                self.write_certificate(&v, t, s, false);
+                Outcome::Done(Status::Infeasible)
+            }
+            _ => Outcome::Done(status),
         }
     }
 
