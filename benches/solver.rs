@@ -154,16 +154,8 @@ fn newton_step(c: &mut Criterion) {
 }
 
 fn objectives(c: &mut Criterion) {
-    let m5 = [
-        (false, corpus_all_m5("grasp-point.jsonl")),
-        (true, corpus_all_m5("grasp-soft.jsonl")),
-    ];
-    let m100 = [
-        (false, feasible_grasps(3, 100, false, RANDOM_PER_SET, true)),
-        (true, feasible_grasps(3, 100, true, RANDOM_PER_SET, true)),
-    ];
     let mut g = c.benchmark_group("objectives");
-    for (m, sets) in [(5, &m5), (100, &m100)] {
+    for (m, sets) in objective_sets() {
         for (soft, base) in sets.iter() {
             for obj in Objective::ALL {
                 // Keep the problems both solvers solve (all of them, in practice).

@@ -19,6 +19,7 @@ use std::time::{Duration, Instant};
 
 use common::*;
 use fop::{Objective, Problem, Solver, Status};
+use fop_workspace::arg;
 use fop_workspace::clarabel_ref::{ClarabelAnswer, ClarabelFop, settings};
 
 struct Timer {
@@ -52,15 +53,6 @@ impl Timer {
         samples.sort_by(f64::total_cmp);
         samples[samples.len() / 2]
     }
-}
-
-fn arg(name: &str, default: u64) -> u64 {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
 }
 
 fn us(s: f64) -> String {
@@ -120,8 +112,8 @@ fn verdict(ok: bool) -> &'static str {
 fn main() {
     faer::set_global_parallelism(faer::Par::Seq);
     let t = Timer {
-        batches: arg("--batches", 7) as usize,
-        batch: Duration::from_millis(arg("--batch-ms", 100)),
+        batches: arg::<u64>("--batches", 7) as usize,
+        batch: Duration::from_millis(arg::<u64>("--batch-ms", 100)),
     };
     let mut verdicts = Vec::new();
 
@@ -301,16 +293,8 @@ fn main() {
          clarabel iterations | speed-up |"
     );
     println!("|---|---|---:|---:|---:|---:|---:|---:|---:|");
-    let m5 = [
-        (false, corpus_all_m5("grasp-point.jsonl")),
-        (true, corpus_all_m5("grasp-soft.jsonl")),
-    ];
-    let m100 = [
-        (false, feasible_grasps(3, 100, false, RANDOM_PER_SET, true)),
-        (true, feasible_grasps(3, 100, true, RANDOM_PER_SET, true)),
-    ];
     let mut worst_m5 = (f64::INFINITY, String::new());
-    for (m, sets) in [(5, &m5), (100, &m100)] {
+    for (m, sets) in objective_sets() {
         for (soft, base) in sets.iter() {
             for obj in Objective::ALL {
                 let all = with_objective(base, obj);

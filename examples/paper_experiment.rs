@@ -21,16 +21,9 @@ use fop::family::{
 use fop::{Contact, Objective, Settings, Solver, Status};
 use fop_models::{Pose, Scene, SceneGenerator, grasp_into, place_contacts};
 
-const REL_TOL: f64 = 1e-2;
+use fop_workspace::arg;
 
-fn arg(name: &str, default: usize) -> usize {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
+const REL_TOL: f64 = 1e-2;
 
 fn settings() -> Settings {
     Settings::with_rel_tol(REL_TOL)
@@ -258,10 +251,10 @@ fn closure(scenes: &[Scene]) {
 }
 
 fn main() {
-    let seed = arg("--seed", 1) as u64;
-    let n = arg("--fops", 10_000);
-    let boxes = arg("--boxes", 200);
-    let searches = arg("--searches", 100);
+    let seed = arg::<u64>("--seed", 1);
+    let n = arg::<usize>("--fops", 10_000);
+    let boxes = arg::<usize>("--boxes", 200);
+    let searches = arg::<usize>("--searches", 100);
     println!("# Paper experiment (§VIII), ε_rel = {REL_TOL}, seed {seed}\n");
     single_fops(seed, n);
     let scenes = feasible_scenes(seed + 1, boxes.max(searches));

@@ -4,3 +4,14 @@
 pub mod clarabel_ref;
 pub mod corpus;
 pub mod random_grasp;
+
+/// The value after command-line flag `name` (`--fops 100`), or `default` when the flag is
+/// absent or its value does not parse; for the measurement examples.
+pub fn arg<T: std::str::FromStr>(name: &str, default: T) -> T {
+    let args: Vec<String> = std::env::args().collect();
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}

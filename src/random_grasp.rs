@@ -17,8 +17,8 @@ pub enum Model {
     Mixed,
 }
 
-/// Random unit vector.
-fn unit(rng: &mut ChaCha8Rng) -> [f64; 3] {
+/// A random unit vector (rejection-sampled from the cube, so uniform on the sphere).
+pub fn random_unit(rng: &mut ChaCha8Rng) -> [f64; 3] {
     loop {
         let v: [f64; 3] = [
             rng.random_range(-1.0..1.0),
@@ -29,6 +29,25 @@ fn unit(rng: &mut ChaCha8Rng) -> [f64; 3] {
         if (0.1..=1.0).contains(&n) {
             return [v[0] / n, v[1] / n, v[2] / n];
         }
+    }
+}
+
+/// A contact on the 5 cm sphere around the origin: the normal points to the centre, tilted
+/// by up to ~17°; μ drawn from `mu`; soft contacts get γ ∈ [2, 20] mm.
+pub fn sphere_contact(rng: &mut ChaCha8Rng, mu: std::ops::Range<f64>, soft: bool) -> Contact {
+    let d = random_unit(rng);
+    let tilt = random_unit(rng);
+    let normal = [
+        -d[0] + 0.3 * tilt[0],
+        -d[1] + 0.3 * tilt[1],
+        -d[2] + 0.3 * tilt[2],
+    ];
+    let position = [0.05 * d[0], 0.05 * d[1], 0.05 * d[2]];
+    let mu = rng.random_range(mu);
+    if soft {
+        Contact::soft(position, normal, mu, rng.random_range(0.002..0.02))
+    } else {
+        Contact::point(position, normal, mu)
     }
 }
 
@@ -43,25 +62,12 @@ pub fn random_problem(
 ) -> Problem {
     let mut contacts = Vec::with_capacity(m);
     for i in 0..m {
-        let d = unit(rng);
-        let tilt = unit(rng);
-        let normal = [
-            -d[0] + 0.3 * tilt[0],
-            -d[1] + 0.3 * tilt[1],
-            -d[2] + 0.3 * tilt[2],
-        ];
-        let position = [0.05 * d[0], 0.05 * d[1], 0.05 * d[2]];
-        let mu = rng.random_range(0.2..1.0);
         let soft = match model {
             Model::Point => false,
             Model::Soft => true,
             Model::Mixed => i % 2 == 0,
         };
-        let mut c = if soft {
-            Contact::soft(position, normal, mu, rng.random_range(0.002..0.02))
-        } else {
-            Contact::point(position, normal, mu)
-        };
+        let mut c = sphere_contact(rng, 0.2..1.0, soft);
         if bounds {
             if rng.random_bool(0.5) {
                 c.max_normal = Some(rng.random_range(5.0..60.0));
@@ -72,8 +78,8 @@ pub fn random_problem(
         }
         contacts.push(c);
     }
-    let f = unit(rng);
-    let t = unit(rng);
+    let f = random_unit(rng);
+    let t = random_unit(rng);
     let fs = rng.random_range(1.0..20.0);
     let ts = fs * rng.random_range(0.0..0.05);
     Problem {

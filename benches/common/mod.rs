@@ -5,9 +5,10 @@
 
 use faer::Mat;
 use faer::linalg::solvers::Solve;
-use fop::{Contact, Objective, Problem, Settings, Solver, Status};
+use fop::{Objective, Problem, Settings, Solver, Status};
 use fop_workspace::clarabel_ref::{ClarabelAnswer, ClarabelFop, settings};
 use fop_workspace::corpus;
+use fop_workspace::random_grasp::{random_unit, sphere_contact};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -77,6 +78,31 @@ pub fn corpus_all_m5(file: &str) -> Vec<Problem> {
     corpus_m5_named(file).into_iter().map(|(_, p)| p).collect()
 }
 
+/// Problems of one contact model: (soft, problems).
+pub type ModelSet = (bool, Vec<Problem>);
+
+/// The objective comparison's problem sets: for M = 5 the M = 5 optimal corpus lines
+/// (point: grasp-point, soft: grasp-soft), for M = 100 seeded random grasps; each set as
+/// (M, [(soft, problems)]).
+pub fn objective_sets() -> [(usize, [ModelSet; 2]); 2] {
+    [
+        (
+            5,
+            [
+                (false, corpus_all_m5("grasp-point.jsonl")),
+                (true, corpus_all_m5("grasp-soft.jsonl")),
+            ],
+        ),
+        (
+            100,
+            [
+                (false, feasible_grasps(3, 100, false, RANDOM_PER_SET, true)),
+                (true, feasible_grasps(3, 100, true, RANDOM_PER_SET, true)),
+            ],
+        ),
+    ]
+}
+
 /// The same problems with objective `obj`.
 pub fn with_objective(ps: &[Problem], obj: Objective) -> Vec<Problem> {
     ps.iter()
@@ -87,46 +113,17 @@ pub fn with_objective(ps: &[Problem], obj: Objective) -> Vec<Problem> {
         .collect()
 }
 
-fn unit(rng: &mut ChaCha8Rng) -> [f64; 3] {
-    loop {
-        let v: [f64; 3] = [
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-        ];
-        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-        if (0.1..=1.0).contains(&n) {
-            return [v[0] / n, v[1] / n, v[2] / n];
-        }
-    }
-}
-
 /// M contacts on a sphere of radius 5 cm centred at the origin, normals pointing to the
 /// centre tilted by up to ~17°, μ ∈ [0.5, 1] (soft: γ ∈ [2, 20] mm), and a gravity-like
 /// wrench: 2–20 N mostly along −z, applied 0–1 cm off the centre.
 pub fn random_grasp(rng: &mut ChaCha8Rng, m: usize, soft: bool, obj: Objective) -> Problem {
     let contacts = (0..m)
-        .map(|_| {
-            let d = unit(rng);
-            let tilt = unit(rng);
-            let normal = [
-                -d[0] + 0.3 * tilt[0],
-                -d[1] + 0.3 * tilt[1],
-                -d[2] + 0.3 * tilt[2],
-            ];
-            let position = [0.05 * d[0], 0.05 * d[1], 0.05 * d[2]];
-            let mu = rng.random_range(0.5..1.0);
-            if soft {
-                Contact::soft(position, normal, mu, rng.random_range(0.002..0.02))
-            } else {
-                Contact::point(position, normal, mu)
-            }
-        })
+        .map(|_| sphere_contact(rng, 0.5..1.0, soft))
         .collect();
     let weight = rng.random_range(2.0..20.0);
-    let dir = unit(rng);
+    let dir = random_unit(rng);
     let f = [0.2 * dir[0] * weight, 0.2 * dir[1] * weight, -weight];
-    let off = unit(rng);
+    let off = random_unit(rng);
     let r = rng.random_range(0.0..0.01);
     let c = [r * off[0], r * off[1], r * off[2]];
     let tq = [

@@ -40,11 +40,14 @@ fn solve_entry(entry: &Entry, args: &Args, settings: &fop::Settings) -> (String,
             (record.to_json_line(), Outcome::BadInput(e.to_string()))
         }
         Ok(file) => {
-            let mut file = file.clone();
-            if let Some(o) = args.objective {
-                file.objective = Some(o);
-            }
-            let r = solve_file(&file, settings, Some(entry.line));
+            let r = match args.objective {
+                Some(o) => {
+                    let mut file = file.clone();
+                    file.objective = Some(o);
+                    solve_file(&file, settings, Some(entry.line))
+                }
+                None => solve_file(file, settings, Some(entry.line)),
+            };
             let outcome = if r.status == "error" {
                 Outcome::Failed
             } else {

@@ -519,38 +519,45 @@ impl Solver {
         self.point.theta(per) + self.soft.theta(per)
     }
 
-    /// Sets the epigraph scalars strictly above the current forces.
-    fn init_epigraph(&mut self) {
-        let (pn, pz) = self.point.max_norm_and_fz();
-        let (sn, sz) = self.soft.max_norm_and_fz();
-        self.it.s = match self.objective {
-            Objective::MaxForce => 1.1 * pn.max(sn) + 1e-3,
-            Objective::MaxNormal => pz.max(sz) + 0.1 * pz.max(sz).abs() + 1e-3,
-            _ => 0.0,
-        };
-        if self.objective == Objective::SumForce {
-            self.point.init_local(0.1, 1e-3);
-            self.soft.init_local(0.1, 1e-3);
+    /// What the shared epigraph scalar s bounds at the current forces: max ‖f_i‖
+    /// (`max_force`) or max f_z,i (`max_normal`); None for objectives without s.
+    fn epigraph_base(&self) -> Option<f64> {
+        match self.objective {
+            Objective::MaxForce | Objective::MaxNormal => {
+                let (pn, pz) = self.point.max_norm_and_fz();
+                let (sn, sz) = self.soft.max_norm_and_fz();
+                Some(if self.objective == Objective::MaxForce {
+                    pn.max(sn)
+                } else {
+                    pz.max(sz)
+                })
+            }
+            _ => None,
         }
     }
 
-    /// Epigraph scalars for a warm start: the current forces' max plus the last solution's
-    /// slack, so the start is as central as the last solution was (a fresh 10% margin would
-    /// cost several damped Newton steps at a large t).
-    fn warm_epigraph(&mut self, s_slack: f64, ratio: f64) {
-        self.init_epigraph();
-        let (pn, pz) = self.point.max_norm_and_fz();
-        let (sn, sz) = self.soft.max_norm_and_fz();
-        if s_slack > 0.0 {
-            match self.objective {
-                Objective::MaxForce => self.it.s = pn.max(sn) + s_slack,
-                Objective::MaxNormal => self.it.s = pz.max(sz) + s_slack,
-                _ => {}
-            }
-        }
+    /// Sets the epigraph scalars strictly above the current forces. Cold: a 10% margin.
+    /// Warm (`Some((s_slack, ratio))`): the last solution's slacks, rescaled, so the start is
+    /// as central as the last solution was (a fresh 10% margin would cost several damped
+    /// Newton steps at a large t).
+    fn init_epigraph(&mut self, warm: Option<(f64, f64)>) {
+        self.it.s = match (self.epigraph_base(), warm) {
+            (Some(base), Some((slack, _))) if slack > 0.0 => base + slack,
+            (Some(base), _) if self.objective == Objective::MaxForce => 1.1 * base + 1e-3,
+            (Some(base), _) => base + 0.1 * base.abs() + 1e-3,
+            (None, _) => 0.0,
+        };
         if self.objective == Objective::SumForce {
-            self.point.restore_local(ratio, 0.1, 1e-3);
-            self.soft.restore_local(ratio, 0.1, 1e-3);
+            match warm {
+                Some((_, ratio)) => {
+                    self.point.restore_local(ratio, 0.1, 1e-3);
+                    self.soft.restore_local(ratio, 0.1, 1e-3);
+                }
+                None => {
+                    self.point.init_local(0.1, 1e-3);
+                    self.soft.init_local(0.1, 1e-3);
+                }
+            }
         }
     }
 
@@ -578,7 +585,7 @@ impl Solver {
 
     /// Phase II starting point from a strictly feasible force: epigraph, ν = 0, initial t.
     fn start_phase_two(&mut self) {
-        self.init_epigraph();
+        self.init_epigraph(None);
         self.it.nu = Vector6::zeros();
         let p = self.current_value();
         let theta = self.theta();
@@ -924,13 +931,7 @@ impl Solver {
         self.solution.lower_bound = bound * unit;
         let vu = self.frame.t.transpose() * vnorm * self.scale.powi(deg - 1);
         self.solution.dual = vu.into();
-        let (pn, pz) = self.point.max_norm_and_fz();
-        let (sn, sz) = self.soft.max_norm_and_fz();
-        let s_slack = match self.objective {
-            Objective::MaxForce => self.it.s - pn.max(sn),
-            Objective::MaxNormal => self.it.s - pz.max(sz),
-            _ => 0.0,
-        };
+        let s_slack = self.epigraph_base().map_or(0.0, |base| self.it.s - base);
         self.warm = Some(WarmState {
             scale: self.scale,
             s_slack,
@@ -962,7 +963,7 @@ impl Solver {
                 break;
             }
         }
-        self.warm_epigraph(ws.s_slack * ratio, ratio);
+        self.init_epigraph(Some((ws.s_slack * ratio, ratio)));
         let deg = self.degree();
         let t_scale = (self.scale / ws.scale).powi(deg);
         // The last solve's final t: its central point already meets the tolerance.
