@@ -37,6 +37,9 @@ const PHASE2_START_GAP: f64 = 0.1;
 const CENTERED: f64 = 2.0;
 /// Factor by which phase II's t grows once centred (capped at the target t).
 const T_GROWTH: f64 = 30.0;
+/// Phase II's t is at least the one whose central point has 1/GAP_AIM of the certified gap
+/// (value − best bound), centred or not, as a primal–dual method sets its μ from the gap.
+const GAP_AIM: f64 = 1.5;
 
 /// Fraction of the target gap the central point of the final t leaves (§VI-A η).
 const ETA: f64 = 0.8;
@@ -54,6 +57,10 @@ const CERT_TOL: f64 = 1e-12;
 /// error that shrinks only slowly with t, so CERT_TOL may be out of reach; this is still a
 /// hundredth of the 1e-9 an independent check allows.
 const CERT_TOL_FINAL: f64 = 1e-11;
+/// Newton decrement² below which phase I counts as centred enough to raise t while no
+/// certificate candidate has appeared: a strictly feasible point needs no centring, only
+/// a falling s.
+const PHASE1_CENTERED: f64 = 2.0;
 /// Phase I t grows by this factor whenever its Newton iteration has converged undecided.
 const PHASE1_T_GROWTH: f64 = 8.0;
 /// Phase I gives up deciding when its barrier gap Θ/t falls below this (internal units):
@@ -794,6 +801,8 @@ impl Solver {
         self.it.t = PHASE1_T0 * theta1 / (1.0 + self.it.s);
         // Best certificate candidate so far: (relative dual-cone violation, v, t, s).
         let mut best: Option<(f64, Vector6<f64>, f64, f64)> = None;
+        // Whether the last dual estimate drives w (n > 0): the problem looks infeasible.
+        let mut drive = false;
         loop {
             if self.steps_used() >= self.settings.max_newton_steps {
                 return self.phase_one_stuck(best, Status::IterationLimit);
@@ -813,6 +822,7 @@ impl Solver {
                 let parts = self.dual_parts(&v, self.it.t, self.it.s);
                 let n = v.dot(&self.w) + parts.bound_term;
                 let violation = parts.sum_dist / parts.sum_norm.max(f64::MIN_POSITIVE);
+                drive = n > 0.0;
                 if n > 0.0 && violation <= CERT_TOL {
                     self.write_certificate(&v, self.it.t, self.it.s, false);
                     return Outcome::Done(Status::Infeasible);
@@ -836,7 +846,15 @@ impl Solver {
             if self.it.s < 0.0 {
                 return Outcome::Feasible;
             }
-            if -dir.slope < DECREMENT_TOL {
+            // Once w is driven, centre fully before raising t: raising it at loosely centred
+            // points reached numerical trouble before the certificate was exact (measured: 7
+            // of 200 infeasible objectives-bounds lines left uncertified).
+            let centred = if drive {
+                DECREMENT_TOL
+            } else {
+                PHASE1_CENTERED
+            };
+            if -dir.slope < centred {
                 self.it.t *= PHASE1_T_GROWTH;
             }
         }
@@ -911,6 +929,8 @@ impl Solver {
                 if -dir.slope < CENTERED {
                     next_t = (next_t * T_GROWTH).min(t_final).max(next_t);
                 }
+                let gap_t = theta * GAP_AIM / (value - self.best_bound);
+                next_t = next_t.max(gap_t.min(t_final));
                 // Never aim at a central point whose gap is above the one we already have.
             }
             let g = self.line_search::<K>(&dir, r0, feasible, PHASE2_FRACTION_TO_BOUNDARY);
