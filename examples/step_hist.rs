@@ -27,7 +27,7 @@ fn main() {
         *hist.entry(r.0).or_default() += 1;
     }
     println!("histogram {hist:?}");
-    rows.sort_by(|a, b| b.0.cmp(&a.0));
+    rows.sort_by_key(|r| std::cmp::Reverse(r.0));
     for r in rows.iter().take(shown) {
         println!(
             "{:3} (I {:2}) line {:3} M {:2} {} {}",

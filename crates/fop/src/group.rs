@@ -10,11 +10,14 @@ use crate::model::{ContactModel, NORMAL};
 use crate::objective::{Bounds, Mode};
 
 /// Per-contact Newton scratch: the Cholesky factor L of the (reduced) block Hessian and the
-/// products L⁻¹A_iᵀ, L⁻¹q_i, L⁻¹r_i the 6×6 system is built from (§V).
+/// products L⁻¹A_iᵀ (stored transposed, as A_i L⁻ᵀ), L⁻¹q_i, L⁻¹r_i the 6×6 system is
+/// built from (§V).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Scratch<const D: usize> {
     pub l: SMatrix<f64, D, D>,
-    pub x: SMatrix<f64, D, 6>,
+    /// Y = A_i L⁻ᵀ = (L⁻¹A_iᵀ)ᵀ: each column a contiguous 6-vector, so the loops over it
+    /// vectorise.
+    pub y: SMatrix<f64, 6, D>,
     pub z: SVector<f64, D>,
     pub rho: SVector<f64, D>,
     pub df: SVector<f64, D>,
@@ -30,7 +33,7 @@ impl<const D: usize> Default for Scratch<D> {
     fn default() -> Self {
         Self {
             l: SMatrix::zeros(),
-            x: SMatrix::zeros(),
+            y: SMatrix::zeros(),
             z: SVector::zeros(),
             rho: SVector::zeros(),
             df: SVector::zeros(),
@@ -166,29 +169,59 @@ pub(crate) fn forward<const D: usize, const C: usize>(
     }
 }
 
-/// Adds the lower triangle of XᵀX to `m` (the 6×6 sum is symmetric; [`mirror_lower`] fills
-/// the upper half once, after all contacts).
+/// Solves Y Lᵀ = B in place (Y = B L⁻ᵀ, i.e. Yᵀ = L⁻¹Bᵀ) for a 6×D matrix B. It works on
+/// whole columns, which are contiguous, so the compiler vectorises it; each entry sees the
+/// same operations in the same order as [`forward`] on Bᵀ.
 #[inline(always)]
-fn add_lower_gram<const D: usize>(m: &mut Matrix6<f64>, x: &SMatrix<f64, D, 6>) {
-    for j in 0..6 {
-        for i in j..6 {
-            let mut s = 0.0;
-            for k in 0..D {
-                s += x[(k, i)] * x[(k, j)];
+fn forward_columns<const D: usize>(l: &SMatrix<f64, D, D>, b: &mut SMatrix<f64, 6, D>) {
+    let cols = &mut b.data.0;
+    for i in 0..D {
+        let mut s = cols[i];
+        for k in 0..i {
+            let lik = l[(i, k)];
+            for r in 0..6 {
+                s[r] -= lik * cols[k][r];
             }
-            m[(i, j)] += s;
+        }
+        let d = l[(i, i)];
+        for r in 0..6 {
+            cols[i][r] = s[r] / d;
         }
     }
 }
 
-/// Copies the lower triangle of `m` onto its upper triangle.
+/// Adds Y Yᵀ to `m`, column by column (contiguous, so it vectorises). Entry (i, j) is
+/// Σ_k y_ik y_jk summed in k order from zero, so m stays exactly symmetric.
 #[inline(always)]
-pub(crate) fn mirror_lower(m: &mut Matrix6<f64>) {
+fn add_gram<const D: usize>(m: &mut Matrix6<f64>, y: &SMatrix<f64, 6, D>) {
+    let cols = &y.data.0;
+    let out = &mut m.data.0;
     for j in 0..6 {
-        for i in j + 1..6 {
-            m[(j, i)] = m[(i, j)];
+        let mut s = [0.0; 6];
+        for col in cols {
+            let c = col[j];
+            for r in 0..6 {
+                s[r] += col[r] * c;
+            }
+        }
+        for r in 0..6 {
+            out[j][r] += s[r];
         }
     }
+}
+
+/// Y v for a 6×D matrix Y, summed over columns in order (vectorises).
+#[inline(always)]
+fn columns_times<const D: usize>(y: &SMatrix<f64, 6, D>, v: &SVector<f64, D>) -> Vector6<f64> {
+    let cols = &y.data.0;
+    let mut s = [0.0; 6];
+    for (k, col) in cols.iter().enumerate() {
+        let c = v[k];
+        for r in 0..6 {
+            s[r] += col[r] * c;
+        }
+    }
+    Vector6::from(s)
 }
 
 /// Solves Lᵀ x = b in place.
@@ -421,12 +454,17 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         t: f64,
         acc: &mut Reduced,
     ) -> bool {
-        for i in 0..self.len() {
-            let a = &self.a[i];
-            let f = &self.f[i];
-            let d = K::block(&self.cones[i], &self.bounds[i], f, self.u[i], s, t);
+        // Slices of one known length, so the indexing below needs no bounds checks.
+        let n = self.len();
+        let (cones, bounds, u) = (&self.cones[..n], &self.bounds[..n], &self.u[..n]);
+        let (a_all, f_all) = (&self.a[..n], &self.f[..n]);
+        let scratch = &mut self.scratch[..n];
+        for i in 0..n {
+            let a = &a_all[i];
+            let f = &f_all[i];
+            let d = K::block(&cones[i], &bounds[i], f, u[i], s, t);
             let rf = d.g + a.tr_mul(nu);
-            let sc = &mut self.scratch[i];
+            let sc = &mut scratch[i];
             sc.g = d.g;
             let mut h = d.h;
             let mut r = rf;
@@ -434,7 +472,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
             if K::LOCAL {
                 // Eliminate the local scalar inside the block: a rank-one update.
                 let inv = 1.0 / d.huu;
-                h = K::local_reduced(&d, f, self.u[i]);
+                h = K::local_reduced(&d, f, u[i]);
                 r -= d.hfu * (d.gu * inv);
                 sc.hfu = d.hfu;
                 sc.huu = d.huu;
@@ -444,16 +482,16 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
             let Some(l) = cholesky(&h) else {
                 return false;
             };
-            let mut x = a.transpose();
-            forward(&l, &mut x);
+            let mut y = *a;
+            forward_columns(&l, &mut y);
             let mut rho = SMatrix::<f64, D, 1>::from(r);
             forward(&l, &mut rho);
-            add_lower_gram(&mut acc.s22, &x);
-            acc.xtrho += x.tr_mul(&rho);
+            add_gram(&mut acc.s22, &y);
+            acc.xtrho += columns_times(&y, &rho);
             if K::SHARED {
                 let mut z = SMatrix::<f64, D, 1>::from(d.q);
                 forward(&l, &mut z);
-                acc.s21 += x.tr_mul(&z);
+                acc.s21 += columns_times(&y, &z);
                 let ztz = z.norm_squared();
                 acc.ztz += ztz;
                 acc.ztrho += z.dot(&rho);
@@ -464,7 +502,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
             }
             acc.af += a * f;
             sc.l = l;
-            sc.x = x;
+            sc.y = y;
             sc.rho = rho;
         }
         true
@@ -473,7 +511,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
     /// df_i = −L⁻ᵀ(L⁻¹r_i + L⁻¹q_i ds + L⁻¹A_iᵀ dν), and du_i from the eliminated row.
     pub fn back_substitute<K: Mode>(&mut self, ds: f64, dnu: &Vector6<f64>) {
         for sc in self.scratch.iter_mut() {
-            let mut v = sc.rho + sc.x * dnu;
+            let mut v = sc.rho + sc.y.tr_mul(dnu);
             if K::SHARED {
                 v += sc.z * ds;
             }

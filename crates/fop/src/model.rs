@@ -66,14 +66,14 @@ impl ContactModel<3> for PointContact {
 
     #[inline(always)]
     fn tangential(&self, f: &SVector<f64, 3>) -> f64 {
-        f[0].hypot(f[1])
+        (f[0] * f[0] + f[1] * f[1]).sqrt()
     }
 
     /// Closed form (§III): 0 inside K*, ‖y‖ inside the polar −K, else the distance to the
     /// boundary ray, (μ‖y_t‖ − y_z)/sqrt(1 + μ²).
     #[inline(always)]
     fn dual_distance(&self, y: &SVector<f64, 3>) -> f64 {
-        let x = y[0].hypot(y[1]);
+        let x = (y[0] * y[0] + y[1] * y[1]).sqrt();
         let z = y[2];
         let mu = self.mu;
         if z >= mu * x {
@@ -87,7 +87,7 @@ impl ContactModel<3> for PointContact {
 
     #[inline(always)]
     fn dual_tangential(&self, y: &SVector<f64, 3>) -> f64 {
-        y[0].hypot(y[1])
+        (y[0] * y[0] + y[1] * y[1]).sqrt()
     }
 }
 

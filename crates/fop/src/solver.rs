@@ -7,7 +7,7 @@
 use nalgebra::{Matrix6, Vector3, Vector6};
 
 use crate::frame::{Frame, contact_matrix, contact_rotation};
-use crate::group::{DualParts, Group, Reduced, Residual, Values, mirror_lower};
+use crate::group::{DualParts, Group, Reduced, Residual, Values};
 use crate::model::{PointContact, SoftContact};
 use crate::objective::{MaxForce, MaxNormal, Mode, PhaseOne, SumForce, SumSquares};
 use crate::problem::{
@@ -691,9 +691,7 @@ impl Solver {
             return None;
         }
         let b1 = -rs + acc.ztrho;
-        let mut s22 = acc.s22;
-        mirror_lower(&mut s22);
-        let mut m = s22 + acc.s21 * acc.s21.transpose() / s11;
+        let mut m = acc.s22 + acc.s21 * acc.s21.transpose() / s11;
         for k in 0..6 {
             m[(k, k)] += self.frame.null_mask[k];
         }
