@@ -14,7 +14,7 @@ fn main() {
     let mut steps = Vec::new();
     let mut bad = 0;
     let t0 = std::time::Instant::now();
-    for c in &cases {
+    for (line, c) in cases.iter().enumerate() {
         let mut s = Solver::new(&c.problem, Settings::with_rel_tol(rel)).expect("setup");
         let sol = s.solve();
         let ok = match (c.status(), sol.status) {
@@ -29,7 +29,7 @@ fn main() {
         if !ok {
             bad += 1;
             println!(
-                "MISMATCH {} ref {:?} {:?} got {:?} value {} bound {} steps {:?}",
+                "MISMATCH line {line} {} ref {:?} {:?} got {:?} value {} bound {} steps {:?}",
                 c.name,
                 c.status(),
                 c.value(),

@@ -1,12 +1,12 @@
-//! Every line of the reference corpora, at ε_rel = 1e-2 and 1e-6: the status agrees with the
+//! Every line of the reference corpora, at ε_rel = 1e-2, 1e-6 and 1e-8: the status agrees with the
 //! reference; optimal answers bracket the reference (lower_bound ≤ F* ≤ value) within the
 //! requested gap, with forces that hold the object and a dual vector that proves the bound when
 //! recomputed independently; infeasible answers carry a certificate an independent check
 //! accepts.
 //!
-//! At 1e-6 a solve may end uncertified (iteration limit or numerical trouble near the cone
-//! apex); such answers must still bracket the reference with their best certified bound, are
-//! printed, and may not exceed 3% of a corpus.
+//! At 1e-6 and below a solve may end uncertified (iteration limit or numerical trouble near
+//! the cone boundary); such answers must still bracket the reference with their best certified
+//! bound, are printed, and may not exceed 3% of a corpus at 1e-6 and 5% at 1e-8.
 
 mod common;
 
@@ -118,8 +118,10 @@ fn run(file: &str, rel_tol: f64) -> Tally {
     );
     let uncertified_allowed = if rel_tol >= 1e-3 {
         0
-    } else {
+    } else if rel_tol >= 1e-7 {
         cases.len() * 3 / 100
+    } else {
+        cases.len() * 5 / 100
     };
     assert!(
         tally.uncertified <= uncertified_allowed,
@@ -142,6 +144,11 @@ fn grasp_point_rel_1e_6() {
 }
 
 #[test]
+fn grasp_point_rel_1e_8() {
+    run("grasp-point.jsonl", 1e-8);
+}
+
+#[test]
 fn many_contacts_rel_1e_2() {
     let t = run("many-contacts.jsonl", 1e-2);
     assert!(t.optimal > 0, "{t:?}");
@@ -150,6 +157,11 @@ fn many_contacts_rel_1e_2() {
 #[test]
 fn many_contacts_rel_1e_6() {
     run("many-contacts.jsonl", 1e-6);
+}
+
+#[test]
+fn many_contacts_rel_1e_8() {
+    run("many-contacts.jsonl", 1e-8);
 }
 
 #[test]
@@ -164,6 +176,11 @@ fn grasp_soft_rel_1e_6() {
 }
 
 #[test]
+fn grasp_soft_rel_1e_8() {
+    run("grasp-soft.jsonl", 1e-8);
+}
+
+#[test]
 fn objectives_bounds_rel_1e_2() {
     let t = run("objectives-bounds.jsonl", 1e-2);
     assert!(t.optimal > 0 && t.infeasible > 0, "{t:?}");
@@ -172,4 +189,9 @@ fn objectives_bounds_rel_1e_2() {
 #[test]
 fn objectives_bounds_rel_1e_6() {
     run("objectives-bounds.jsonl", 1e-6);
+}
+
+#[test]
+fn objectives_bounds_rel_1e_8() {
+    run("objectives-bounds.jsonl", 1e-8);
 }

@@ -152,6 +152,47 @@ pub(crate) fn cholesky<const D: usize>(m: &SMatrix<f64, D, D>) -> Option<SMatrix
     Some(l)
 }
 
+/// Cholesky factor of `m`, or, when roundoff has made `m` numerically indefinite, of `m`
+/// plus a diagonal shift relative to
+/// its largest diagonal entry, grown until the factorisation succeeds. (A contact 1e-8 of
+/// its force from the cone boundary has a barrier Hessian with condition number ≈ 1e16:
+/// explicitly formed, it is indefinite to roundoff.) The shifted system
+/// gives an inexact Newton step; the line search and the dual bound (valid for any ν) do
+/// not depend on its exactness. None if `m` has a NaN or a non-positive diagonal.
+#[inline(always)]
+pub(crate) fn cholesky_regularised<const D: usize>(
+    m: &SMatrix<f64, D, D>,
+) -> Option<SMatrix<f64, D, D>> {
+    if let Some(l) = cholesky(m) {
+        return Some(l);
+    }
+    let mut top = 0.0f64;
+    for k in 0..D {
+        let d = m[(k, k)];
+        if d.is_nan() || d <= 0.0 {
+            return None;
+        }
+        top = top.max(d);
+    }
+    let mut shift = CHOLESKY_SHIFT * top;
+    for _ in 0..CHOLESKY_RETRIES {
+        let mut shifted = *m;
+        for k in 0..D {
+            shifted[(k, k)] += shift;
+        }
+        if let Some(l) = cholesky(&shifted) {
+            return Some(l);
+        }
+        shift *= 10.0;
+    }
+    None
+}
+
+/// First relative diagonal shift [`cholesky_regularised`] tries, and how many times it
+/// grows it tenfold.
+const CHOLESKY_SHIFT: f64 = 1e-16;
+const CHOLESKY_RETRIES: usize = 8;
+
 /// Solves L y = b in place for every column of b.
 #[inline(always)]
 pub(crate) fn forward<const D: usize, const C: usize>(
@@ -479,7 +520,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
                 sc.ru = d.gu;
                 acc.res2 += d.gu * d.gu;
             }
-            let Some(l) = cholesky(&h) else {
+            let Some(l) = cholesky_regularised(&h) else {
                 return false;
             };
             let mut y = *a;

@@ -600,7 +600,7 @@ impl Mode for MaxForce {
         for k in 0..D {
             h0[(k, k)] += a;
         }
-        let l = crate::group::cholesky(&h0)?;
+        let l = crate::group::cholesky_regularised(&h0)?;
         let mut x = SMatrix::<f64, D, 1>::from(*f);
         crate::group::forward(&l, &mut x);
         let mut y = SMatrix::<f64, D, 1>::from(d.hc * f);
@@ -653,6 +653,7 @@ impl Mode for MaxNormal {
         let mut d = BlockDerivs::zero();
         add_cone(cone, f, &mut d);
         add_bounds(b, f[NORMAL], &mut d);
+        d.hc = d.h;
         // −log(F − f_z)
         let m = 1.0 / (s - f[NORMAL]);
         d.g[NORMAL] += m;
@@ -661,6 +662,20 @@ impl Mode for MaxNormal {
         d.gs = -m;
         d.hss = m * m;
         d
+    }
+
+    /// With m = 1/(F − f_z), ∂²/∂F² = m² and qᵀH⁻¹q = m⁴(H⁻¹)_zz nearly cancel at an active
+    /// contact. With H = H_c + m² e_z e_zᵀ and ρ = (H_c⁻¹)_zz, Sherman–Morrison gives the
+    /// difference as m²/(1 + m²ρ): no subtraction.
+    #[inline(always)]
+    fn schur<const D: usize>(d: &BlockDerivs<D>, f: &SVector<f64, D>, s: f64) -> Option<f64> {
+        let m = 1.0 / (s - f[NORMAL]);
+        let l = crate::group::cholesky_regularised(&d.hc)?;
+        let mut e = SMatrix::<f64, D, 1>::zeros();
+        e[NORMAL] = 1.0;
+        crate::group::forward(&l, &mut e);
+        let rho = e.norm_squared();
+        Some(m * m / (1.0 + m * m * rho))
     }
 
     #[inline(always)]

@@ -929,7 +929,6 @@ impl Solver {
                 }
                 let gap_t = theta * GAP_AIM / (value - self.best_bound);
                 next_t = next_t.max(gap_t.min(t_final));
-                // Never aim at a central point whose gap is above the one we already have.
             }
             let g = self.line_search::<K>(&dir, r0, feasible, PHASE2_FRACTION_TO_BOUNDARY);
             if g.is_none() {
