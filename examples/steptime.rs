@@ -1,8 +1,11 @@
 //! Times one structured Newton step and one cold solve on an M = 5 corpus problem.
-//! Usage: cargo run --release --example steptime [repetitions/2000]
+//! Usage: cargo run --release --example steptime [repetitions/2000] [corpus file]
 use fop::{Settings, Solver, Status};
 fn main() {
-    let cases = fop_workspace::corpus::load("grasp-point.jsonl");
+    let file = std::env::args()
+        .nth(2)
+        .unwrap_or_else(|| "grasp-point.jsonl".into());
+    let cases = fop_workspace::corpus::load(&file);
     let c = cases
         .iter()
         .find(|c| c.problem.contacts.len() == 5 && c.status() == Some("optimal"))

@@ -157,7 +157,15 @@ impl ContactModel<4> for SoftContact {
             lo = hi;
             hi *= 4.0;
         }
-        let mut rho = 0.5 * (lo + hi);
+        // Start from the root for equal weights (exact when σ = 1, as for a point contact):
+        // (1 − ρ)μr = z(1 + ρμ²) with r the weighted tangential norm.
+        let r0 = t2.sqrt();
+        let guess = (mu * r0 - z) / (mu * r0 + m2 * z);
+        let mut rho = if guess > lo && guess < hi {
+            guess
+        } else {
+            0.5 * (lo + hi)
+        };
         for _ in 0..100 {
             let (f, df) = eval(rho);
             if f > 0.0 {
@@ -165,7 +173,14 @@ impl ContactModel<4> for SoftContact {
             } else {
                 hi = rho;
             }
-            let mut next = rho - f / df;
+            let newton = f / df;
+            // Converged: the Newton correction is at roundoff (checked before the bracket
+            // safeguard, which would otherwise bisect away from the root).
+            if newton.abs() <= 1e-15 * rho.max(1.0) {
+                rho -= newton;
+                break;
+            }
+            let mut next = rho - newton;
             if !(next > lo && next < hi) {
                 next = 0.5 * (lo + hi);
             }
