@@ -39,7 +39,7 @@ const CENTERED: f64 = 2.0;
 const T_GROWTH: f64 = 30.0;
 /// Phase II's t is at least the one whose central point has 1/GAP_AIM of the certified gap
 /// (value − best bound), centred or not, as a primal–dual method sets its μ from the gap.
-const GAP_AIM: f64 = 1.5;
+const GAP_AIM: f64 = 2.0;
 
 /// Fraction of the target gap the central point of the final t leaves (§VI-A η).
 const ETA: f64 = 0.8;
