@@ -776,3 +776,44 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The explicit friction-cone barrier Hessian 4(Pf)(Pf)ᵀ/c² − 2P/c at f, μ = 0.5.
+    fn cone_hessian(f: &Vector3<f64>) -> Matrix3<f64> {
+        let p = Vector3::new(-1.0, -1.0, 0.25);
+        let pf = p.component_mul(f);
+        let c = pf.dot(f);
+        pf * pf.transpose() * (4.0 / (c * c)) - Matrix3::from_diagonal(&p) * (2.0 / c)
+    }
+
+    #[test]
+    fn regularised_cholesky_factors_a_block_made_indefinite_by_roundoff() {
+        // 1e-10 of the force from the cone boundary: condition number ≈ 1e20, so the
+        // explicitly formed Hessian is not positive definite in double precision.
+        let fz = 2.0;
+        let ft = 0.5 * fz * (1.0 - 1e-10);
+        let h = cone_hessian(&Vector3::new(0.6 * ft, 0.8 * ft, fz)) + Matrix3::identity();
+        assert!(
+            cholesky(&h).is_none(),
+            "expected the plain factorisation to fail"
+        );
+        let l = cholesky_regularised(&h).expect("a shifted factor");
+        let err = (l * l.transpose() - h).norm() / h.norm();
+        assert!(err < 1e-12, "relative error {err:e}");
+        assert!(l.iter().all(|x| x.is_finite()));
+    }
+
+    #[test]
+    fn regularised_cholesky_keeps_exact_factors_and_rejects_nan() {
+        let h = Matrix3::new(4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0);
+        assert_eq!(cholesky_regularised(&h), cholesky(&h));
+        let mut bad = h;
+        bad[(1, 1)] = f64::NAN;
+        assert!(cholesky_regularised(&bad).is_none());
+        bad[(1, 1)] = -1.0;
+        assert!(cholesky_regularised(&bad).is_none());
+    }
+}
