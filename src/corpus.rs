@@ -1,12 +1,12 @@
-//! Reading the reference corpora (`../shared/cases/*.jsonl`, relative to the workspace root).
+//! Reading the reference corpora (`tests/data/*.jsonl`, relative to the workspace root).
 
 use std::path::PathBuf;
 
 use serde_json::Value;
 
-/// `../shared/cases` relative to the workspace root.
+/// `tests/data` relative to the workspace root.
 pub fn cases_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/cases")
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data")
 }
 
 /// The path of corpus file `name` (e.g. `"grasp-point.jsonl"`).

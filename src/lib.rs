@@ -1,5 +1,5 @@
 //! Workspace-level helpers shared by the integration tests, benchmarks and examples:
-//! locating and reading the reference corpora in `../shared/cases/`.
+//! locating and reading the reference corpora in `tests/data/`.
 
 pub mod clarabel_ref;
 pub mod corpus;

@@ -1,6 +1,6 @@
 //! `fop check CORPUS.jsonl…`: solve every corpus line and compare with its reference.
 //!
-//! A corpus line is `{"problem": {...}, "reference": {...}}` (`shared/spec/problem-format.md`).
+//! A corpus line is `{"problem": {...}, "reference": {...}}` (`docs/problem-format.md`).
 //! Agreement: reference `optimal` with value v needs status optimal and
 //! lower_bound − 1e-9·|v| ≤ v ≤ value + 1e-9·|v| (the certified interval, allowing the
 //! reference's roundoff); reference `infeasible` needs status infeasible. The force-closure

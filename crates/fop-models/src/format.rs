@@ -1,4 +1,4 @@
-//! The problem file format of `shared/spec/problem-format.md`: serde types, a reader with
+//! The problem file format of `docs/problem-format.md`: serde types, a reader with
 //! validation that names the line, the contact and the field, and conversions to and from
 //! [`fop::Problem`].
 //!

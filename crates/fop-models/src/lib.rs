@@ -18,7 +18,7 @@
 //!   assert_eq!(solver.solve().status, fop::Status::Optimal);
 //!   ```
 //! - [`scene`]: scenes and the seeded random scene generator (the paper's 10⁴-FOP set).
-//! - [`format`]: serde types and validation for `shared/spec/problem-format.md`.
+//! - [`format`]: serde types and validation for `docs/problem-format.md`.
 //! - [`result`]: the result line `fop solve` prints for a solved problem.
 
 pub mod format;

@@ -158,7 +158,7 @@ proptest! {
 
 #[test]
 fn every_corpus_line_reads_and_round_trips() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/cases");
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data");
     let mut files = 0;
     for entry in std::fs::read_dir(&dir).expect("the shared corpora exist") {
         let path = entry.unwrap().path();

@@ -1,6 +1,6 @@
 //! Problem description: contacts, wrench, objective — plain data in the user's frame and units.
 //!
-//! Conventions follow `shared/spec/problem-format.md`: positions in the global frame, normals
+//! Conventions follow `docs/problem-format.md`: positions in the global frame, normals
 //! pointing into the object, the wrench is the external wrench on the object (force, then torque
 //! about the global origin), and each contact force is expressed in its local frame
 //! (tangent x, tangent y = normal × x, normal z), with a fourth component τ (torque about the

@@ -37,10 +37,10 @@ pub fn stderr(o: &Output) -> String {
     String::from_utf8(o.stderr.clone()).expect("stderr is UTF-8")
 }
 
-/// `../shared/cases/NAME` relative to the workspace root.
+/// `tests/data/NAME` in the workspace.
 pub fn case_file(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/cases")
+        .join("../../tests/data")
         .join(name)
 }
 

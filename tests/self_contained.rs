@@ -1,0 +1,61 @@
+//! The repository stands on its own: no file in it refers to material outside the clone
+//! (a sibling `shared` folder that a user's clone does not have), and every corpus the tests
+//! read ships in `tests/data/`.
+
+use std::path::Path;
+
+/// Directories that are build output or local tool state, not part of the repository.
+const SKIP: [&str; 5] = ["target", ".git", ".venv", "__pycache__", "node_modules"];
+
+fn visit(dir: &Path, hits: &mut Vec<String>, needle: &str) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        let name = entry.file_name();
+        if SKIP.iter().any(|s| name == *s) {
+            continue;
+        }
+        if path.is_dir() {
+            visit(&path, hits, needle);
+        } else if let Ok(text) = std::fs::read_to_string(&path) {
+            for (n, line) in text.lines().enumerate() {
+                if line.contains(needle) {
+                    hits.push(format!("{}:{}: {}", path.display(), n + 1, line.trim()));
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn no_file_refers_to_a_folder_outside_the_clone() {
+    // Built at run time so that this file does not match itself.
+    let needle = format!("{}/{}", "..", "shared");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut hits = Vec::new();
+    visit(root, &mut hits, &needle);
+    assert!(
+        hits.is_empty(),
+        "files refer to {needle}, which a clone does not have:\n{}",
+        hits.join("\n")
+    );
+}
+
+#[test]
+fn the_corpora_ship_with_the_repository() {
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    for name in [
+        "grasp-point.jsonl",
+        "grasp-soft.jsonl",
+        "objectives-bounds.jsonl",
+        "many-contacts.jsonl",
+        "closure.jsonl",
+        "wrench-box.jsonl",
+    ] {
+        let text = std::fs::read_to_string(data.join(name))
+            .unwrap_or_else(|e| panic!("tests/data/{name}: {e}"));
+        assert!(text.lines().count() >= 10, "tests/data/{name} is too short");
+    }
+}
