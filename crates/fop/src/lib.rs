@@ -36,11 +36,10 @@
 //! [`Solver::new`] allocates all storage. `solve`, `set_wrench`, `set_contact`, `set_mu` and
 //! `set_targets` never allocate.
 
+mod dense;
 pub mod family;
 mod frame;
-mod group;
 pub mod model;
-mod objective;
 pub mod problem;
 pub mod settings;
 pub mod solution;

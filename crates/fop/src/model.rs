@@ -5,10 +5,34 @@
 //! ∇ = −2Pf/c and ∇² = −2P/c + 4(Pf)(Pf)ᵀ/c² with c = fᵀPf. They differ in dimension and in
 //! the distance to the dual cone, which is closed-form only for the circular (point) cone.
 
-use nalgebra::SVector;
+use nalgebra::{SMatrix, SVector};
+
+use crate::dense::{first_root, log_change};
 
 /// Index of the normal component f_z in every local force vector.
 pub const NORMAL: usize = 2;
+
+/// Where each second-order-cone coordinate of a friction cone comes from: the cone is
+/// {u : u₀ ≥ ‖(u₁, …)‖} with u = (μ f_z, f_x, f_y, √σ τ), so coordinate k is force
+/// component `SOC_ORDER[k]` times its scale.
+pub(crate) const SOC_ORDER: [usize; 4] = [NORMAL, 0, 1, 3];
+
+/// The separable force constraints of one contact (§IX-B): bounds on its normal force, in
+/// the solver's internal units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Bounds {
+    /// Upper bound on f_z, +∞ if none.
+    pub max: f64,
+    /// Lower bound on f_z, −∞ if none.
+    pub min: f64,
+}
+
+impl Bounds {
+    /// Barrier parameter contributed by the bounds (one per finite bound).
+    pub fn theta(&self) -> f64 {
+        (self.max.is_finite() as u8 + self.min.is_finite() as u8) as f64
+    }
+}
 
 /// A friction-cone model with `D` local force components (D = 3 point, D = 4 soft).
 pub trait ContactModel<const D: usize>: Copy + Send + Sync + 'static {
@@ -43,6 +67,74 @@ pub trait ContactModel<const D: usize>: Copy + Send + Sync + 'static {
     #[inline(always)]
     fn cone_value(&self, f: &SVector<f64, D>) -> f64 {
         self.quad().component_mul(f).dot(f)
+    }
+
+    /// Adds the cone barrier −log(fᵀPf) at `f` to a gradient and a Hessian:
+    /// ∇ = −2Pf/c, ∇² = −2P/c + 4(Pf)(Pf)ᵀ/c².
+    #[inline(always)]
+    fn add_barrier(
+        &self,
+        f: &SVector<f64, D>,
+        g: &mut SVector<f64, D>,
+        h: &mut SMatrix<f64, D, D>,
+    ) {
+        let p = self.quad();
+        let pf = p.component_mul(f);
+        let c = pf.dot(f);
+        let ic = 1.0 / c;
+        *g -= pf * (2.0 * ic);
+        let k = 4.0 * ic * ic;
+        for j in 0..D {
+            for i in 0..D {
+                h[(i, j)] += k * pf[i] * pf[j];
+            }
+            h[(j, j)] -= 2.0 * p[j] * ic;
+        }
+    }
+
+    /// Longest γ with f + γ·df strictly inside the cone, for f inside (+∞ if unbounded): the
+    /// first root of the quadratic fᵀPf along the step.
+    #[inline(always)]
+    fn max_step(&self, f: &SVector<f64, D>, df: &SVector<f64, D>) -> f64 {
+        let p = self.quad();
+        let pf = p.component_mul(f);
+        first_root(pf.dot(f), pf.dot(df), p.component_mul(df).dot(df))
+    }
+
+    /// Change of the cone barrier −log(fᵀPf) from f to f + γ·df, without cancellation.
+    #[inline(always)]
+    fn barrier_change(&self, f: &SVector<f64, D>, df: &SVector<f64, D>, gamma: f64) -> f64 {
+        let p = self.quad();
+        let pf = p.component_mul(f);
+        log_change(
+            pf.dot(f),
+            2.0 * pf.dot(df),
+            p.component_mul(df).dot(df),
+            gamma,
+        )
+    }
+
+    /// Scale of each force component in the cone's second-order-cone coordinates
+    /// (1, 1, μ, √σ): with u_k = scale[o]·f[o], o = `SOC_ORDER[k]`, the cone is u₀ ≥ ‖u₁..‖.
+    fn soc_scale(&self) -> SVector<f64, D>;
+
+    /// The cone's second-order-cone coordinates u = Q f of a force.
+    #[inline(always)]
+    fn soc_coords(&self, f: &SVector<f64, D>) -> SVector<f64, D> {
+        let sc = self.soc_scale();
+        SVector::from_fn(|k, _| sc[SOC_ORDER[k]] * f[SOC_ORDER[k]])
+    }
+
+    /// Qᵀu: a cone-coordinate vector pulled back to force components (for a dual point u of
+    /// the second-order cone, Qᵀu lies in the friction cone's dual K*).
+    #[inline(always)]
+    fn pull_back_soc(&self, u: &SVector<f64, D>) -> SVector<f64, D> {
+        let sc = self.soc_scale();
+        let mut f = SVector::zeros();
+        for k in 0..D {
+            f[SOC_ORDER[k]] = sc[SOC_ORDER[k]] * u[k];
+        }
+        f
     }
 }
 
@@ -88,6 +180,11 @@ impl ContactModel<3> for PointContact {
     #[inline(always)]
     fn dual_tangential(&self, y: &SVector<f64, 3>) -> f64 {
         (y[0] * y[0] + y[1] * y[1]).sqrt()
+    }
+
+    #[inline(always)]
+    fn soc_scale(&self) -> SVector<f64, 3> {
+        SVector::<f64, 3>::new(1.0, 1.0, self.mu)
     }
 }
 
@@ -203,6 +300,11 @@ impl ContactModel<4> for SoftContact {
     #[inline(always)]
     fn dual_tangential(&self, y: &SVector<f64, 4>) -> f64 {
         (y[0] * y[0] + y[1] * y[1] + y[3] * y[3] / self.sigma).sqrt()
+    }
+
+    #[inline(always)]
+    fn soc_scale(&self) -> SVector<f64, 4> {
+        SVector::<f64, 4>::new(1.0, 1.0, self.mu, self.sigma.sqrt())
     }
 }
 

@@ -1,10 +1,11 @@
-//! Barrier subproblems: phase I and the four objectives, as per-contact derivative blocks.
+//! Barrier subproblems (§IV, §VI-B, §IX): phase I and the four objectives, as per-contact
+//! derivative blocks for the barrier method.
 //!
 //! Every subproblem is `minimise t·c(x) + φ(x) subject to Σ A_i f_i + w = 0` over the contact
 //! forces f_i ∈ R^D, at most one *shared* scalar s (F for the max objectives, the phase I
 //! slack) and at most one *local* scalar u_i per contact (the epigraph of ‖f_i‖ for
 //! `sum_force`). φ always contains the cone barrier −log(f_iᵀPf_i) and the normal-force bound
-//! barriers −log(max − f_z), −log(f_z − min); each [`Mode`] adds its own terms:
+//! barriers −log(max − f_z), −log(f_z − min); each [`Subproblem`] adds its own terms:
 //!
 //! | mode        | c(x)        | extra barrier per contact      | ϑ per contact      |
 //! |-------------|-------------|--------------------------------|--------------------|
@@ -19,7 +20,9 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::model::{ContactModel, NORMAL};
+use crate::dense::{cholesky_regularised, first_root, forward, linear_root, log_change};
+use crate::model::{Bounds, ContactModel, NORMAL};
+use crate::solver::objective::{MaxForce, MaxNormal, SumForce, SumSquares};
 
 /// Derivatives of one contact's part of t·c + φ.
 #[derive(Clone, Copy, Debug)]
@@ -40,7 +43,7 @@ pub(crate) struct BlockDerivs<const D: usize> {
     pub hfu: SVector<f64, D>,
     /// ∂²/∂u².
     pub huu: f64,
-    /// The cone and bound part of ∇²_ff alone (filled where [`Mode::schur`] needs it).
+    /// The cone and bound part of ∇²_ff alone (filled where [`Subproblem::schur`] needs it).
     pub hc: SMatrix<f64, D, D>,
 }
 
@@ -61,45 +64,8 @@ impl<const D: usize> BlockDerivs<D> {
     }
 }
 
-/// The per-contact constants a block needs besides its cone.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Bounds {
-    /// Upper bound on f_z (internal units), +∞ if none.
-    pub max: f64,
-    /// Lower bound on f_z (internal units), −∞ if none.
-    pub min: f64,
-}
-
-impl Bounds {
-    /// Barrier parameter contributed by the bounds.
-    pub fn theta(&self) -> f64 {
-        (self.max.is_finite() as u8 + self.min.is_finite() as u8) as f64
-    }
-}
-
-/// Adds the cone barrier at `fc` (the possibly shifted force) to `d`.
-#[inline(always)]
-fn add_cone<C: ContactModel<D>, const D: usize>(
-    cone: &C,
-    fc: &SVector<f64, D>,
-    d: &mut BlockDerivs<D>,
-) {
-    let p = cone.quad();
-    let pf = p.component_mul(fc);
-    let c = pf.dot(fc);
-    let ic = 1.0 / c;
-    d.g -= pf * (2.0 * ic);
-    let k = 4.0 * ic * ic;
-    for j in 0..D {
-        for i in 0..D {
-            d.h[(i, j)] += k * pf[i] * pf[j];
-        }
-        d.h[(j, j)] -= 2.0 * p[j] * ic;
-    }
-}
-
 /// One barrier subproblem: what it adds to each contact block and to the shared scalar.
-pub(crate) trait Mode {
+pub(crate) trait Subproblem {
     /// Has a shared scalar s (F, or the phase I slack).
     const SHARED: bool;
     /// Has a local scalar u_i per contact.
@@ -233,37 +199,6 @@ fn epigraph<const D: usize>(
     (g, h, q, gs, hss)
 }
 
-/// Smallest γ > 0 with c0 + 2bγ + aγ² = 0, given c0 > 0 (+∞ if none): where a quadratic
-/// slack, positive now, first vanishes along the step.
-#[inline(always)]
-pub(crate) fn first_root(c0: f64, b: f64, a: f64) -> f64 {
-    let disc = b * b - a * c0;
-    if disc < 0.0 {
-        return f64::INFINITY;
-    }
-    let q = -(b + b.signum() * disc.sqrt());
-    let mut best = f64::INFINITY;
-    if a != 0.0 {
-        let r = q / a;
-        if r > 0.0 {
-            best = r;
-        }
-    }
-    if q != 0.0 {
-        let r = c0 / q;
-        if r > 0.0 && r < best {
-            best = r;
-        }
-    }
-    best
-}
-
-/// Smallest γ > 0 with g0 + γ g1 = 0, given g0 > 0.
-#[inline(always)]
-fn linear_root(g0: f64, g1: f64) -> f64 {
-    if g1 < 0.0 { -g0 / g1 } else { f64::INFINITY }
-}
-
 /// Longest step keeping the (shifted) cone and bounds strictly feasible.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
@@ -277,9 +212,7 @@ fn base_max_step<C: ContactModel<D>, const D: usize>(
     shift: f64,
     dshift: f64,
 ) -> f64 {
-    let p = cone.quad();
-    let pf = p.component_mul(fc);
-    let mut g = first_root(pf.dot(fc), pf.dot(dfc), p.component_mul(dfc).dot(dfc));
+    let mut g = cone.max_step(fc, dfc);
     if b.max.is_finite() {
         g = g.min(linear_root(b.max - fz + shift, dshift - dfz));
     }
@@ -304,12 +237,6 @@ fn epigraph_max_step<const D: usize>(
     )
 }
 
-/// −log(slack(γ)/slack(0)) for slack(γ) = s0 + γ s1 + γ² s2, without cancellation.
-#[inline(always)]
-fn log_change(s0: f64, s1: f64, s2: f64, gamma: f64) -> f64 {
-    -((gamma * (s1 + gamma * s2)) / s0).ln_1p()
-}
-
 /// Change of the (shifted) cone and bound barriers along a step.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
@@ -324,14 +251,7 @@ fn base_change<C: ContactModel<D>, const D: usize>(
     dshift: f64,
     gamma: f64,
 ) -> f64 {
-    let p = cone.quad();
-    let pf = p.component_mul(fc);
-    let mut v = log_change(
-        pf.dot(fc),
-        2.0 * pf.dot(dfc),
-        p.component_mul(dfc).dot(dfc),
-        gamma,
-    );
+    let mut v = cone.barrier_change(fc, dfc, gamma);
     if b.max.is_finite() {
         v += log_change(b.max - fz + shift, dshift - dfz, 0.0, gamma);
     }
@@ -381,7 +301,7 @@ fn phase1_reg(t: f64) -> f64 {
 /// Phase I (§VI-B): minimise s subject to f_i + s e_z ∈ K_i, bounds relaxed by s, s > −1.
 pub(crate) struct PhaseOne;
 
-impl Mode for PhaseOne {
+impl Subproblem for PhaseOne {
     const SHARED: bool = true;
     const LOCAL: bool = false;
     const THETA_OBJECTIVE: f64 = 0.0;
@@ -412,7 +332,7 @@ impl Mode for PhaseOne {
         let mut d = BlockDerivs::zero();
         let mut fc = *f;
         fc[NORMAL] += s;
-        add_cone(cone, &fc, &mut d);
+        cone.add_barrier(&fc, &mut d.g, &mut d.h);
         // ∂/∂s of the shifted cone barrier is its ∂/∂f_z.
         d.q = d.h.column(NORMAL).into_owned();
         d.gs = d.g[NORMAL];
@@ -505,10 +425,7 @@ impl Mode for PhaseOne {
     }
 }
 
-/// `max_force`: minimise F subject to ‖f_i‖ ≤ F (§IV).
-pub(crate) struct MaxForce;
-
-impl Mode for MaxForce {
+impl Subproblem for MaxForce {
     const SHARED: bool = true;
     const LOCAL: bool = false;
     const THETA_OBJECTIVE: f64 = 2.0;
@@ -535,7 +452,7 @@ impl Mode for MaxForce {
         _t: f64,
     ) -> BlockDerivs<D> {
         let mut d = BlockDerivs::zero();
-        add_cone(cone, f, &mut d);
+        cone.add_barrier(f, &mut d.g, &mut d.h);
         add_bounds(b, f[NORMAL], &mut d);
         d.hc = d.h;
         let (g, h, q, gs, hss) = epigraph(f, s);
@@ -600,11 +517,11 @@ impl Mode for MaxForce {
         for k in 0..D {
             h0[(k, k)] += a;
         }
-        let l = crate::group::cholesky_regularised(&h0)?;
+        let l = cholesky_regularised(&h0)?;
         let mut x = SMatrix::<f64, D, 1>::from(*f);
-        crate::group::forward(&l, &mut x);
+        forward(&l, &mut x);
         let mut y = SMatrix::<f64, D, 1>::from(d.hc * f);
-        crate::group::forward(&l, &mut y);
+        forward(&l, &mut y);
         let phi = x.norm_squared();
         let psi = x.dot(&y).max(0.0);
         Some(a * (1.0 + a * psi) / (1.0 + a * a * phi))
@@ -621,10 +538,7 @@ impl Mode for MaxForce {
     }
 }
 
-/// `max_normal`: minimise F subject to f_z,i ≤ F (§IX-A).
-pub(crate) struct MaxNormal;
-
-impl Mode for MaxNormal {
+impl Subproblem for MaxNormal {
     const SHARED: bool = true;
     const LOCAL: bool = false;
     const THETA_OBJECTIVE: f64 = 1.0;
@@ -651,7 +565,7 @@ impl Mode for MaxNormal {
         _t: f64,
     ) -> BlockDerivs<D> {
         let mut d = BlockDerivs::zero();
-        add_cone(cone, f, &mut d);
+        cone.add_barrier(f, &mut d.g, &mut d.h);
         add_bounds(b, f[NORMAL], &mut d);
         d.hc = d.h;
         // −log(F − f_z)
@@ -670,10 +584,10 @@ impl Mode for MaxNormal {
     #[inline(always)]
     fn schur<const D: usize>(d: &BlockDerivs<D>, f: &SVector<f64, D>, s: f64) -> Option<f64> {
         let m = 1.0 / (s - f[NORMAL]);
-        let l = crate::group::cholesky_regularised(&d.hc)?;
+        let l = cholesky_regularised(&d.hc)?;
         let mut e = SMatrix::<f64, D, 1>::zeros();
         e[NORMAL] = 1.0;
-        crate::group::forward(&l, &mut e);
+        forward(&l, &mut e);
         let rho = e.norm_squared();
         Some(m * m / (1.0 + m * m * rho))
     }
@@ -731,10 +645,7 @@ impl Mode for MaxNormal {
     }
 }
 
-/// `sum_force`: minimise Σ u_i subject to ‖f_i‖ ≤ u_i (§IX-A).
-pub(crate) struct SumForce;
-
-impl Mode for SumForce {
+impl Subproblem for SumForce {
     const SHARED: bool = false;
     const LOCAL: bool = true;
     const THETA_OBJECTIVE: f64 = 2.0;
@@ -764,7 +675,7 @@ impl Mode for SumForce {
         t: f64,
     ) -> BlockDerivs<D> {
         let mut d = BlockDerivs::zero();
-        add_cone(cone, f, &mut d);
+        cone.add_barrier(f, &mut d.g, &mut d.h);
         add_bounds(b, f[NORMAL], &mut d);
         d.hc = d.h;
         let (g, h, q, gu, huu) = epigraph(f, u);
@@ -852,10 +763,7 @@ impl Mode for SumForce {
     }
 }
 
-/// `sum_squares`: minimise Σ ‖f_i‖² (§IX-A), smooth, no epigraph variables.
-pub(crate) struct SumSquares;
-
-impl Mode for SumSquares {
+impl Subproblem for SumSquares {
     const SHARED: bool = false;
     const LOCAL: bool = false;
     const THETA_OBJECTIVE: f64 = 0.0;
@@ -882,7 +790,7 @@ impl Mode for SumSquares {
         t: f64,
     ) -> BlockDerivs<D> {
         let mut d = BlockDerivs::zero();
-        add_cone(cone, f, &mut d);
+        cone.add_barrier(f, &mut d.g, &mut d.h);
         add_bounds(b, f[NORMAL], &mut d);
         d.g += f * (2.0 * t);
         for k in 0..D {

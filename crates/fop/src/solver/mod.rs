@@ -1,0 +1,575 @@
+//! The solver: setup, updates, and the choice of method for each solve.
+//!
+//! Laid out by the method's steps, one file each:
+//! - `group.rs`: the contacts of one model, their data and iterates;
+//! - `newton.rs`: the O(M) Newton step (block elimination of the KKT system), shared by both
+//!   methods;
+//! - `objective.rs`: the facts of each objective (value, degree, epigraph, dual bound) behind
+//!   the `Mode` trait, with the solver's one dispatch from [`Objective`] to generic code;
+//! - `subproblem.rs`: the barrier terms of phase I and of each objective;
+//! - `line_search.rs`: the barrier method's line search;
+//! - `barrier.rs`: the paper's barrier method (phase I, phase II, warm start);
+//! - `certificate.rs`: dual bounds and infeasibility certificates;
+//! - `dense_kkt.rs`: the full KKT system written out densely, for tests and benchmarks.
+//!
+//! Allocation contract: [`Solver::new`] allocates everything; [`Solver::solve`],
+//! [`Solver::set_wrench`], [`Solver::set_contact`], [`Solver::set_mu`] and
+//! [`Solver::set_targets`] allocate nothing.
+
+mod barrier;
+mod certificate;
+mod conic;
+mod dense_kkt;
+mod group;
+mod line_search;
+mod newton;
+mod objective;
+mod subproblem;
+
+pub use dense_kkt::NewtonSystem;
+
+use nalgebra::{Matrix6, Vector3, Vector6};
+
+use crate::frame::{Frame, contact_matrix, contact_rotation};
+use crate::model::{PointContact, SoftContact};
+use crate::problem::{
+    Contact, Field, Objective, Problem, SetupError, validate_contact, validate_wrench,
+};
+use crate::settings::Settings;
+use crate::solution::{Solution, Status, Steps};
+use barrier::Outcome;
+use group::{Group, Values};
+use objective::{Mode, with_mode};
+
+/// A null-direction component of the wrench above this (relative) makes it unreachable.
+const NULL_TOL: f64 = 1e-9;
+
+/// The barrier method's iterate besides the forces: multipliers ν, shared scalar s, t.
+#[derive(Clone, Copy, Debug)]
+struct Iterate {
+    nu: Vector6<f64>,
+    s: f64,
+    t: f64,
+}
+
+/// What a warm start restores.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct WarmState {
+    scale: f64,
+    /// Shared epigraph slack of the last solution: s − max‖f_i‖ (max_force) or
+    /// s − max f_z,i (max_normal), internal units of that solve.
+    s_slack: f64,
+    t: f64,
+    /// Normalised dual vector of the last solve in user rows (Tᵀv, internal scale), so it
+    /// survives a change of frame when a contact moves.
+    v_rows: Vector6<f64>,
+    /// ν/t of the last solve's final iterate, in user rows like `v_rows`.
+    nu_over_t_rows: Vector6<f64>,
+}
+
+/// The grasp force optimizer for one grasp: build once, then solve, update and re-solve.
+///
+/// ```
+/// use fop::{Contact, Problem, Objective, Settings, Solver, Status};
+/// let c = |p: [f64; 3], n: [f64; 3]| Contact::point(p, n, 0.5);
+/// let problem = Problem {
+///     contacts: vec![
+///         c([0.05, 0.0, 0.0], [-1.0, 0.0, 0.0]),
+///         c([-0.05, 0.0, 0.0], [1.0, 0.0, 0.0]),
+///         c([0.0, 0.05, 0.0], [0.0, -1.0, 0.0]),
+///         c([0.0, -0.05, 0.0], [0.0, 1.0, 0.0]),
+///     ],
+///     wrench: [0.0, 0.0, -9.81, 0.0, 0.0, 0.0],
+///     objective: Objective::MaxForce,
+/// };
+/// let mut solver = Solver::new(&problem, Settings::default()).unwrap();
+/// let sol = solver.solve();
+/// assert_eq!(sol.status, Status::Optimal);
+/// assert!(sol.lower_bound <= sol.value && sol.value <= sol.lower_bound * 1.001);
+/// ```
+#[derive(Clone, Debug)]
+pub struct Solver {
+    settings: Settings,
+    objective: Objective,
+    /// Values scale with the forces to this power (the objective's degree).
+    degree: i32,
+    point: Group<PointContact, 3>,
+    soft: Group<SoftContact, 4>,
+    /// Where each user contact lives: (is_soft, index in its group).
+    slots: Vec<(bool, usize)>,
+    frame: Frame,
+    w_user: Vector6<f64>,
+    /// Internal wrench T w / S with null components removed.
+    w: Vector6<f64>,
+    /// Null-direction part of T w / S (nonzero ⇒ the wrench is out of range).
+    w_null: Vector6<f64>,
+    scale: f64,
+    has_min_bounds: bool,
+    it: Iterate,
+    /// Best lower bound proved during this solve (internal units).
+    best_bound: f64,
+    warm: Option<WarmState>,
+    solution: Solution,
+}
+
+impl Solver {
+    /// Validates the problem and settings, builds frames, contact matrices and every buffer.
+    pub fn new(problem: &Problem, settings: Settings) -> Result<Self, SetupError> {
+        settings.validate()?;
+        if problem.contacts.is_empty() {
+            return Err(SetupError::global(
+                Field::Contacts,
+                "at least one contact is required",
+            ));
+        }
+        validate_wrench(&problem.wrench)?;
+        let n_soft = problem.contacts.iter().filter(|c| c.is_soft()).count();
+        let mut point = Group::with_capacity(problem.contacts.len() - n_soft);
+        let mut soft = Group::with_capacity(n_soft);
+        let mut slots = Vec::with_capacity(problem.contacts.len());
+        let mut dims = Vec::with_capacity(problem.contacts.len());
+        for (i, c) in problem.contacts.iter().enumerate() {
+            validate_contact(i, c)?;
+            let r = contact_rotation(i, c)?;
+            let p = Vector3::from(c.position);
+            let max = c.max_normal.unwrap_or(f64::INFINITY);
+            let min = c.min_normal.unwrap_or(f64::NEG_INFINITY);
+            if let Some(g) = c.torsion {
+                slots.push((true, soft.len()));
+                soft.push(
+                    i,
+                    soft_cone(c.mu, g),
+                    r,
+                    p,
+                    contact_matrix::<4>(&r, &p),
+                    max,
+                    min,
+                );
+            } else {
+                slots.push((false, point.len()));
+                point.push(
+                    i,
+                    PointContact { mu: c.mu },
+                    r,
+                    p,
+                    contact_matrix::<3>(&r, &p),
+                    max,
+                    min,
+                );
+            }
+            dims.push(c.dim());
+        }
+        let has_min_bounds = problem.contacts.iter().any(|c| c.min_normal.is_some());
+        let mut solver = Self {
+            settings,
+            objective: problem.objective,
+            degree: with_mode!(problem.objective, K => K::DEGREE),
+            point,
+            soft,
+            slots,
+            frame: Frame::new(&Vector3::zeros(), 0.0, &Matrix6::identity()),
+            w_user: Vector6::from(problem.wrench),
+            w: Vector6::zeros(),
+            w_null: Vector6::zeros(),
+            scale: 1.0,
+            has_min_bounds,
+            it: Iterate {
+                nu: Vector6::zeros(),
+                s: 0.0,
+                t: 1.0,
+            },
+            best_bound: 0.0,
+            warm: None,
+            solution: Solution::new(&dims),
+        };
+        solver.rebuild_frame();
+        Ok(solver)
+    }
+
+    /// The settings in force.
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    /// The objective being minimised.
+    pub fn objective(&self) -> Objective {
+        self.objective
+    }
+
+    /// Number of contacts.
+    pub fn num_contacts(&self) -> usize {
+        self.slots.len()
+    }
+
+    /// Number of independent equilibrium directions (6 unless the geometry is degenerate).
+    pub fn rank(&self) -> usize {
+        self.frame.rank
+    }
+
+    /// The current external wrench.
+    pub fn wrench(&self) -> [f64; 6] {
+        self.w_user.into()
+    }
+
+    /// The last solution.
+    pub fn solution(&self) -> &Solution {
+        &self.solution
+    }
+
+    /// Replaces the external wrench; the next solve warm-starts from the last solution.
+    pub fn set_wrench(&mut self, wrench: [f64; 6]) -> Result<(), SetupError> {
+        validate_wrench(&wrench)?;
+        self.w_user = Vector6::from(wrench);
+        self.rescale();
+        Ok(())
+    }
+
+    /// Replaces contact `index` (same kind: point stays point, soft stays soft).
+    pub fn set_contact(&mut self, index: usize, contact: &Contact) -> Result<(), SetupError> {
+        let Some(&(is_soft, k)) = self.slots.get(index) else {
+            return Err(SetupError::global(
+                Field::Contacts,
+                "contact index out of range",
+            ));
+        };
+        validate_contact(index, contact)?;
+        if contact.is_soft() != is_soft {
+            return Err(SetupError::contact(
+                index,
+                Field::Torsion,
+                "cannot change a contact between point and soft after setup",
+            ));
+        }
+        let r = contact_rotation(index, contact)?;
+        let p = Vector3::from(contact.position);
+        let max = contact.max_normal.unwrap_or(f64::INFINITY);
+        let min = contact.min_normal.unwrap_or(f64::NEG_INFINITY);
+        if is_soft {
+            let g = &mut self.soft;
+            g.cones[k] = soft_cone(contact.mu, contact.torsion.unwrap_or(1.0));
+            g.rot[k] = r;
+            g.pos[k] = p;
+            g.a_user[k] = contact_matrix::<4>(&r, &p);
+            g.bounds_user[k] = (max, min);
+        } else {
+            let g = &mut self.point;
+            g.cones[k] = PointContact { mu: contact.mu };
+            g.rot[k] = r;
+            g.pos[k] = p;
+            g.a_user[k] = contact_matrix::<3>(&r, &p);
+            g.bounds_user[k] = (max, min);
+        }
+        self.has_min_bounds = self.point.bounds_user.iter().any(|b| b.1.is_finite())
+            || self.soft.bounds_user.iter().any(|b| b.1.is_finite());
+        self.rebuild_frame();
+        Ok(())
+    }
+
+    /// Changes the friction coefficient of contact `index`.
+    pub fn set_mu(&mut self, index: usize, mu: f64) -> Result<(), SetupError> {
+        let Some(&(is_soft, k)) = self.slots.get(index) else {
+            return Err(SetupError::global(
+                Field::Contacts,
+                "contact index out of range",
+            ));
+        };
+        if !(mu.is_finite() && mu > 0.0) {
+            return Err(SetupError::contact(
+                index,
+                Field::Mu,
+                "must be positive and finite",
+            ));
+        }
+        if is_soft {
+            let c = self.soft.cones[k];
+            // Keep γ: σ = (μ/γ)², γ = μ/sqrt(σ).
+            let gamma = c.mu / c.sigma.sqrt();
+            self.soft.cones[k] = soft_cone(mu, gamma);
+        } else {
+            self.point.cones[k] = PointContact { mu };
+        }
+        Ok(())
+    }
+
+    /// Sets the early-exit targets U (upper) and L (lower) of §VI-A, in objective units.
+    pub fn set_targets(&mut self, upper: Option<f64>, lower: Option<f64>) {
+        self.settings.upper_target = upper.filter(|u| !u.is_nan());
+        self.settings.lower_target = lower.filter(|l| !l.is_nan());
+    }
+
+    /// Changes the tolerances (validated as in [`Settings::validate`]).
+    pub fn set_tolerances(&mut self, rel_tol: f64, abs_tol: f64) -> Result<(), SetupError> {
+        let s = Settings {
+            rel_tol,
+            abs_tol,
+            ..self.settings
+        };
+        s.validate()?;
+        self.settings = s;
+        Ok(())
+    }
+
+    /// Forgets the last solution, so the next solve starts cold.
+    pub fn reset_warm_start(&mut self) {
+        self.warm = None;
+    }
+
+    /// Recomputes T from the current contacts, then the internal data.
+    fn rebuild_frame(&mut self) {
+        let n = self.slots.len() as f64;
+        let c = (self.point.pos.iter().chain(self.soft.pos.iter()))
+            .fold(Vector3::zeros(), |a, p| a + p)
+            / n;
+        let l2 = (self.point.pos.iter().chain(self.soft.pos.iter()))
+            .map(|p| (p - c).norm_squared())
+            .sum::<f64>()
+            / n;
+        let gram = self.point.gram_user() + self.soft.gram_user();
+        self.frame = Frame::new(&c, l2, &gram);
+        self.rescale();
+    }
+
+    /// Recomputes the force scale, internal wrench and internal contact data.
+    fn rescale(&mut self) {
+        let tw = self.frame.t * self.w_user;
+        let mut bound_scale: f64 = 0.0;
+        for b in self
+            .point
+            .bounds_user
+            .iter()
+            .chain(self.soft.bounds_user.iter())
+        {
+            if b.1.is_finite() {
+                bound_scale = bound_scale.max(b.1);
+            }
+        }
+        let mut s = tw.norm().max(bound_scale);
+        if !(s > 0.0 && s.is_finite()) {
+            s = 1.0;
+        }
+        self.scale = s;
+        let mut w = tw / s;
+        let mut wn = Vector6::zeros();
+        for k in 0..6 {
+            if self.frame.null_mask[k] != 0.0 {
+                wn[k] = w[k];
+                w[k] = 0.0;
+            }
+        }
+        self.w = w;
+        self.w_null = wn;
+        self.point
+            .transform(&self.frame.t, &self.frame.null_mask, s);
+        self.soft.transform(&self.frame.t, &self.frame.null_mask, s);
+    }
+
+    /// Solves the problem as it stands, warm-started from the previous solution when there is
+    /// one (and `settings.warm_start`), else cold.
+    pub fn solve(&mut self) -> &Solution {
+        let warm = self.settings.warm_start;
+        self.solve_inner(warm)
+    }
+
+    /// Solves from scratch, ignoring any previous solution.
+    pub fn solve_cold(&mut self) -> &Solution {
+        self.solve_inner(false)
+    }
+
+    fn solve_inner(&mut self, warm: bool) -> &Solution {
+        self.solution.steps = Steps::default();
+        self.solution.warm_started = false;
+        self.best_bound = 0.0;
+        let status = self.run(warm);
+        self.finish(status);
+        &self.solution
+    }
+
+    fn run(&mut self, warm: bool) -> Status {
+        with_mode!(self.objective, K => self.run_mode::<K>(warm))
+    }
+
+    fn run_mode<K: Mode>(&mut self, warm: bool) -> Status {
+        // Wrench outside the range of A: certificate is the null direction.
+        let wn = self.w_null.norm();
+        let wr = self.w.norm();
+        if wn > NULL_TOL * (wn + wr) {
+            self.it.nu = self.w_null / wn;
+            self.it.t = 1.0;
+            self.it.s = 0.0;
+            self.write_certificate(&(self.w_null / wn), None);
+            return Status::Infeasible;
+        }
+        if wr == 0.0 && !self.has_min_bounds {
+            // Nothing to resist: zero forces are optimal, the zero dual proves it.
+            for f in self.point.f.iter_mut() {
+                f.fill(0.0);
+            }
+            for f in self.soft.f.iter_mut() {
+                f.fill(0.0);
+            }
+            self.it.nu = Vector6::zeros();
+            self.it.t = 1.0;
+            self.solution.value = 0.0;
+            self.solution.lower_bound = 0.0;
+            self.solution.dual = [0.0; 6];
+            return Status::Optimal;
+        }
+        if warm && let Some(ws) = self.warm {
+            match self.warm_start::<K>(ws) {
+                Outcome::Done(status) => {
+                    self.solution.warm_started = true;
+                    return status;
+                }
+                _ => {
+                    self.solution.steps.discarded_warm = self.solution.steps.phase2;
+                    self.solution.steps.phase2 = 0;
+                }
+            }
+        }
+        self.barrier_cold::<K>()
+    }
+
+    fn steps_used(&self) -> u32 {
+        self.solution.steps.total()
+    }
+
+    /// One internal objective unit in user units: scale^degree.
+    fn unit(&self) -> f64 {
+        self.scale.powi(self.degree)
+    }
+
+    /// Values of the current forces.
+    fn values(&self) -> Values {
+        let mut v = Values {
+            max_fz: f64::NEG_INFINITY,
+            ..Values::default()
+        };
+        self.point.values(&mut v);
+        self.soft.values(&mut v);
+        v
+    }
+
+    /// The objective at the current forces (internal units).
+    fn current_value<K: Mode>(&self) -> f64 {
+        K::value(&self.values())
+    }
+
+    /// What the shared epigraph scalar s bounds at the current forces; None for objectives
+    /// without s.
+    fn epigraph_base<K: Mode>(&self) -> Option<f64> {
+        K::epigraph_base(&self.values())
+    }
+
+    /// The gap a solve must close, given a value estimate (internal units).
+    fn target_gap(&self, estimate: f64) -> f64 {
+        let abs = self.settings.abs_tol / self.unit();
+        abs.max(self.settings.rel_tol * estimate.max(0.0))
+    }
+
+    /// How a solve with certified value and bound (internal units) stops, if it does: within
+    /// tolerance, or at one of the early-exit targets.
+    fn stop_status(&self, value: f64, bound: f64) -> Option<Status> {
+        let unit = self.unit();
+        let gap = value - bound;
+        let abs = self.settings.abs_tol / unit;
+        let rel = self.settings.rel_tol;
+        if gap <= abs || gap <= rel * bound {
+            Some(Status::Optimal)
+        } else if self.settings.upper_target.is_some_and(|u| value * unit < u) {
+            Some(Status::UpperTargetMet)
+        } else if self.settings.lower_target.is_some_and(|l| bound * unit > l) {
+            Some(Status::LowerTargetExceeded)
+        } else {
+            None
+        }
+    }
+
+    /// Records a certified answer (internal units; `vnorm` the normalised dual) and saves
+    /// the state a warm start restores.
+    fn record_optimal<K: Mode>(&mut self, value: f64, bound: f64, vnorm: &Vector6<f64>) {
+        let deg = K::DEGREE;
+        let unit = self.unit();
+        self.solution.value = value * unit;
+        self.solution.lower_bound = bound * unit;
+        let vu = self.frame.t.transpose() * vnorm * self.scale.powi(deg - 1);
+        self.solution.dual = vu.into();
+        let s_slack = self
+            .epigraph_base::<K>()
+            .map_or(0.0, |base| self.it.s - base);
+        self.warm = Some(WarmState {
+            scale: self.scale,
+            s_slack,
+            t: self.it.t,
+            v_rows: self.frame.t.transpose() * vnorm,
+            nu_over_t_rows: self.frame.t.transpose() * (self.it.nu / self.it.t),
+        });
+        self.point.save();
+        self.soft.save();
+    }
+
+    /// A dual vector stored in user rows, in the current internal rows (null directions,
+    /// where no contact acts, zeroed).
+    fn rows_to_internal(&self, rows: &Vector6<f64>) -> Vector6<f64> {
+        let mut v = self.frame.t_inv_transpose * rows;
+        for k in 0..6 {
+            if self.frame.null_mask[k] != 0.0 {
+                v[k] = 0.0;
+            }
+        }
+        v
+    }
+
+    /// Λ⁺ r: pseudo-inverse of the (diagonal) internal AAᵀ.
+    fn lambda_pinv(&self, r: &Vector6<f64>) -> Vector6<f64> {
+        let mut out = Vector6::zeros();
+        for k in 0..6 {
+            if self.frame.lambda[k] > 0.0 {
+                out[k] = r[k] / self.frame.lambda[k];
+            }
+        }
+        out
+    }
+
+    fn finish(&mut self, status: Status) {
+        self.solution.status = status;
+        let scale = self.scale;
+        let value = with_mode!(self.objective, K => self.current_value::<K>()) * self.unit();
+        let best = self.best_bound * self.unit();
+        let sol = &mut self.solution;
+        match status {
+            Status::Infeasible | Status::PracticallyInfeasible => {
+                sol.value = f64::INFINITY;
+                if status == Status::Infeasible {
+                    sol.lower_bound = f64::INFINITY;
+                }
+                // No forces hold the object; report zeros rather than a meaningless iterate.
+                sol.forces.fill(0.0);
+                for g in sol.global.iter_mut() {
+                    *g = [0.0; 6];
+                }
+                self.warm = None;
+                return;
+            }
+            Status::IterationLimit | Status::NumericalTrouble => {
+                sol.value = value;
+                // Still certified: the best bound any iterate proved (the forces are feasible
+                // whenever phase II was reached), just not within the requested gap.
+                sol.lower_bound = best;
+                self.warm = None;
+            }
+            _ => {}
+        }
+        let sol = &mut self.solution;
+        self.point
+            .write_forces(scale, &mut sol.forces, &sol.offsets, &mut sol.global);
+        self.soft
+            .write_forces(scale, &mut sol.forces, &sol.offsets, &mut sol.global);
+    }
+}
+
+fn soft_cone(mu: f64, gamma: f64) -> SoftContact {
+    SoftContact {
+        mu,
+        sigma: (mu / gamma) * (mu / gamma),
+    }
+}
