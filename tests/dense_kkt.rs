@@ -3,13 +3,17 @@
 
 use faer::Mat;
 use faer::linalg::solvers::Solve;
-use fop::{Objective, Settings, Solver};
+use fop::{Method, Objective, Settings, Solver};
 use fop_workspace::corpus;
 
 fn check(problem: &fop::Problem) -> usize {
     // A moderate accuracy keeps t, and so the KKT condition number, where a dense LU is
     // itself accurate to 1e-10.
-    let mut solver = Solver::new(problem, Settings::with_rel_tol(0.2)).expect("setup");
+    let settings = Settings {
+        method: Method::Barrier,
+        ..Settings::with_rel_tol(0.2)
+    };
+    let mut solver = Solver::new(problem, settings).expect("setup");
     if !solver.solve().status.has_feasible_forces() || solver.rank() < 6 {
         return 0;
     }

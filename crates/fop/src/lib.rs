@@ -42,11 +42,12 @@ mod frame;
 pub mod model;
 pub mod problem;
 pub mod settings;
+mod soc;
 pub mod solution;
 mod solver;
 
 pub use model::{ContactModel, PointContact, SoftContact};
 pub use problem::{Contact, Field, Objective, Problem, SetupError};
-pub use settings::Settings;
+pub use settings::{Method, Settings};
 pub use solution::{Certificate, Solution, Status, Steps};
 pub use solver::{NewtonSystem, Solver};

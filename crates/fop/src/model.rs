@@ -125,6 +125,17 @@ pub trait ContactModel<const D: usize>: Copy + Send + Sync + 'static {
         SVector::from_fn(|k, _| sc[SOC_ORDER[k]] * f[SOC_ORDER[k]])
     }
 
+    /// The force whose cone coordinates are u: Q⁻¹u.
+    #[inline(always)]
+    fn force_of_soc(&self, u: &SVector<f64, D>) -> SVector<f64, D> {
+        let sc = self.soc_scale();
+        let mut f = SVector::zeros();
+        for k in 0..D {
+            f[SOC_ORDER[k]] = u[k] / sc[SOC_ORDER[k]];
+        }
+        f
+    }
+
     /// Qᵀu: a cone-coordinate vector pulled back to force components (for a dual point u of
     /// the second-order cone, Qᵀu lies in the friction cone's dual K*).
     #[inline(always)]

@@ -2,6 +2,41 @@
 
 use crate::problem::{Field, SetupError};
 
+/// Which interior-point method a solve uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub enum Method {
+    /// The primal–dual method for cold solves, the paper's barrier method for warm starts
+    /// (started from the last solution, whichever method found it).
+    #[default]
+    Auto,
+    /// Always the primal–dual method, from cold (it warm-starts poorly).
+    PrimalDual,
+    /// Always the paper's primal barrier method (phase I, phase II, warm starts).
+    Barrier,
+}
+
+impl Method {
+    /// The name used on the command line and in configuration (`auto`, `primal-dual`,
+    /// `barrier`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Auto => "auto",
+            Method::PrimalDual => "primal-dual",
+            Method::Barrier => "barrier",
+        }
+    }
+
+    /// Parses a method name (see [`Method::name`]).
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "auto" => Some(Method::Auto),
+            "primal-dual" | "primal_dual" | "pd" => Some(Method::PrimalDual),
+            "barrier" => Some(Method::Barrier),
+            _ => None,
+        }
+    }
+}
+
 /// Tolerances, limits and early-exit targets of a solve.
 ///
 /// A solve stops, certified, as soon as `value − lower_bound ≤ abs_tol` or
@@ -12,8 +47,11 @@ pub struct Settings {
     pub rel_tol: f64,
     /// Absolute gap tolerance in objective units (N, or N² for `sum_squares`); default 1e-9.
     pub abs_tol: f64,
-    /// Newton steps allowed per solve (both phases); default 200.
+    /// Iterations allowed per solve (Newton steps of both barrier phases and primal–dual
+    /// iterations together); default 200.
     pub max_newton_steps: u32,
+    /// The interior-point method; default [`Method::Auto`].
+    pub method: Method,
     /// Start each solve after the first from the previous solution; default true.
     pub warm_start: bool,
     /// Newton steps a warm start may take before falling back to a cold start; default 6.
@@ -30,6 +68,7 @@ impl Default for Settings {
             rel_tol: 1e-3,
             abs_tol: 1e-9,
             max_newton_steps: 200,
+            method: Method::Auto,
             warm_start: true,
             warm_start_max_steps: 8,
             upper_target: None,

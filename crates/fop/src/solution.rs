@@ -93,12 +93,14 @@ pub struct Steps {
     pub phase2: u32,
     /// Steps of a warm start that was abandoned for a cold start.
     pub discarded_warm: u32,
+    /// Primal–dual iterations (each one factorisation, like a Newton step).
+    pub primal_dual: u32,
 }
 
 impl Steps {
-    /// All Newton steps this solve took.
+    /// All Newton steps and primal–dual iterations this solve took.
     pub fn total(&self) -> u32 {
-        self.phase1 + self.phase2 + self.discarded_warm
+        self.phase1 + self.phase2 + self.discarded_warm + self.primal_dual
     }
 }
 

@@ -218,6 +218,7 @@ pub fn effective_settings(req: &crate::msg::Request, cfg: &Config) -> fop::Setti
         },
         warm_start: req.warm_start != 0,
         warm_start_max_steps: d.warm_start_max_steps,
+        method: d.method,
         upper_target: (!req.upper_target.is_nan()).then_some(req.upper_target),
         lower_target: (!req.lower_target.is_nan()).then_some(req.lower_target),
     }

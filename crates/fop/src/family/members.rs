@@ -525,7 +525,7 @@ pub fn summarise_max(members: &[Member]) -> MaxSummary {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{Objective, Problem};
+    use crate::{Method, Objective, Problem};
 
     fn grasp(soft: bool) -> Problem {
         let mk = |p: [f64; 3], n: [f64; 3]| {
@@ -566,15 +566,28 @@ mod tests {
 
     #[test]
     fn a_failed_solve_with_feasible_iterate_is_decided() {
+        // Step limits that stop each method short of 1e-10, after its iterates hold the object.
+        for (method, steps) in [(Method::Barrier, 14), (Method::PrimalDual, 6)] {
+            failed_solve_is_decided(method, steps);
+        }
+    }
+
+    fn failed_solve_is_decided(method: Method, max_newton_steps: u32) {
         let p = grasp(false);
         let settings = Settings {
             rel_tol: 1e-10,
-            max_newton_steps: 14,
+            max_newton_steps,
+            method,
             ..Settings::default()
         };
         let mut s = Solver::new(&p, settings).unwrap();
         let sol = s.solve_cold();
-        assert_eq!(sol.status, Status::IterationLimit, "{:?}", sol.steps);
+        assert_eq!(
+            sol.status,
+            Status::IterationLimit,
+            "{method:?} {:?}",
+            sol.steps
+        );
         let m = Member::from_solution(0, p.wrench, sol, false, Some(&p.contacts));
         assert!(m.holds && m.is_unconverged());
         let summary = summarise_max(std::slice::from_ref(&m));

@@ -215,7 +215,7 @@ impl Solver {
     }
 
     /// Θ of the objective's phase II.
-    fn theta<K: Mode>(&self) -> f64 {
+    pub(crate) fn theta<K: Mode>(&self) -> f64 {
         self.point.theta(K::THETA_OBJECTIVE) + self.soft.theta(K::THETA_OBJECTIVE)
     }
 
@@ -339,6 +339,7 @@ impl Solver {
             self.solution.steps.phase2 += 1;
             taken += 1;
             let mut next_t = self.it.t;
+            self.feasible_forces = feasible;
             if feasible {
                 let v = (self.it.nu + dir.dnu) / self.it.t;
                 let m = Multipliers::Barrier {

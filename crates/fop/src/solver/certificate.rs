@@ -62,6 +62,8 @@ pub(crate) enum Multipliers {
     /// The barrier's: α_i = 1/(t(max − f_z + shift)), β_i = 1/(t(f_z − min + shift)) at the
     /// current forces.
     Barrier { t: f64, shift: f64 },
+    /// The primal–dual method's duals of the bound rows, divided by `tau`.
+    PrimalDual { tau: f64 },
 }
 
 impl<C: ContactModel<D>, const D: usize> Group<C, D> {
@@ -82,6 +84,10 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
                     0.0
                 };
                 (alpha, beta)
+            }
+            Multipliers::PrimalDual { tau } => {
+                let (alpha, beta) = self.pd[i].bound_duals();
+                (alpha / tau, beta / tau)
             }
         }
     }

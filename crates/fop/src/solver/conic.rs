@@ -1,11 +1,145 @@
 //! The conic form of each objective, for the primal–dual method.
+//!
+//! Every objective becomes `minimise cᵀx subject to Σ A_i f_i = −w, h + M x ∈ K`, where x
+//! holds the forces f_i and one epigraph scalar σ (shared by all contacts for the max
+//! objectives, one per contact for the sums) and c picks the epigraph scalars. Each contact
+//! owns its cones, all of which involve only its own f_i and σ:
+//!
+//! | cone                         | slack h + M x                         | objective          |
+//! |------------------------------|---------------------------------------|--------------------|
+//! | friction cone (Q³ / Q⁴)      | (μ f_z, f_x, f_y [, √σ τ])            | all                |
+//! | magnitude cone Q^{D+1}       | (σ, f)                                | max_force, sum_force |
+//! | rotated magnitude Q^{D+2}    | (σ + 1, 2f, σ − 1), i.e. σ ≥ ‖f‖²      | sum_squares        |
+//! | linear row                   | σ − f_z                               | max_normal         |
+//! | linear rows                  | max − f_z, f_z − min                  | where bounded      |
+//!
+//! The friction cone's map is the contact model's (`ContactModel::soc_coords`); the
+//! objective's second-order cone is described here. It is stored in a fixed 6-vector,
+//! (head, f_0 … f_{D−1}, extra, zeros), whose unused coordinates stay exactly zero.
+
+use nalgebra::SVector;
 
 use crate::solver::objective::{MaxForce, MaxNormal, SumForce, SumSquares};
 
-/// An objective's cones.
-pub(crate) trait Conic {}
+/// Dimension of the stored objective cone: head, up to four force components, one extra.
+pub(crate) const OBJ_N: usize = 6;
 
-impl Conic for MaxForce {}
-impl Conic for MaxNormal {}
-impl Conic for SumForce {}
-impl Conic for SumSquares {}
+/// An objective's cones.
+pub(crate) trait Conic {
+    /// The epigraph scalar σ is shared by all contacts (max objectives); otherwise each
+    /// contact has its own (sums).
+    const SHARED_EPIGRAPH: bool;
+    /// Has the objective second-order cone.
+    const OBJ_SOC: bool;
+    /// Has the objective linear row σ − f_z ≥ 0 (max_normal).
+    const OBJ_LP: bool;
+    /// M_objᵀ J M_obj restricted to (f, σ): the coefficient of I on the forces and the σσ
+    /// entry (the cross terms are zero for every objective).
+    const OBJ_MJM: (f64, f64) = (0.0, 0.0);
+
+    /// M_obj (f, σ): the objective cone's slack without its constant part.
+    #[inline(always)]
+    fn obj_map<const D: usize>(_f: &SVector<f64, D>, _sigma: f64) -> SVector<f64, OBJ_N> {
+        SVector::zeros()
+    }
+
+    /// The objective cone's constant part h_obj, for contacts with D force components.
+    #[inline(always)]
+    fn obj_h<const D: usize>() -> SVector<f64, OBJ_N> {
+        SVector::zeros()
+    }
+
+    /// M_objᵀ v, split into its force part and its σ part.
+    #[inline(always)]
+    fn obj_pull_back<const D: usize>(_v: &SVector<f64, OBJ_N>) -> (SVector<f64, D>, f64) {
+        (SVector::zeros(), 0.0)
+    }
+}
+
+/// (σ, f): ‖f‖ ≤ σ.
+#[inline(always)]
+fn magnitude_map<const D: usize>(f: &SVector<f64, D>, sigma: f64) -> SVector<f64, OBJ_N> {
+    let mut u = SVector::zeros();
+    u[0] = sigma;
+    for k in 0..D {
+        u[1 + k] = f[k];
+    }
+    u
+}
+
+#[inline(always)]
+fn magnitude_pull_back<const D: usize>(v: &SVector<f64, OBJ_N>) -> (SVector<f64, D>, f64) {
+    (SVector::from_fn(|k, _| v[1 + k]), v[0])
+}
+
+impl Conic for MaxForce {
+    const SHARED_EPIGRAPH: bool = true;
+    const OBJ_SOC: bool = true;
+    const OBJ_LP: bool = false;
+    const OBJ_MJM: (f64, f64) = (-1.0, 1.0);
+
+    #[inline(always)]
+    fn obj_map<const D: usize>(f: &SVector<f64, D>, sigma: f64) -> SVector<f64, OBJ_N> {
+        magnitude_map(f, sigma)
+    }
+
+    #[inline(always)]
+    fn obj_pull_back<const D: usize>(v: &SVector<f64, OBJ_N>) -> (SVector<f64, D>, f64) {
+        magnitude_pull_back(v)
+    }
+}
+
+impl Conic for SumForce {
+    const SHARED_EPIGRAPH: bool = false;
+    const OBJ_SOC: bool = true;
+    const OBJ_LP: bool = false;
+    const OBJ_MJM: (f64, f64) = (-1.0, 1.0);
+
+    #[inline(always)]
+    fn obj_map<const D: usize>(f: &SVector<f64, D>, sigma: f64) -> SVector<f64, OBJ_N> {
+        magnitude_map(f, sigma)
+    }
+
+    #[inline(always)]
+    fn obj_pull_back<const D: usize>(v: &SVector<f64, OBJ_N>) -> (SVector<f64, D>, f64) {
+        magnitude_pull_back(v)
+    }
+}
+
+/// (σ + 1, 2f, σ − 1) ∈ Q ⇔ (σ + 1)² ≥ 4‖f‖² + (σ − 1)² ⇔ σ ≥ ‖f‖².
+impl Conic for SumSquares {
+    const SHARED_EPIGRAPH: bool = false;
+    const OBJ_SOC: bool = true;
+    const OBJ_LP: bool = false;
+    const OBJ_MJM: (f64, f64) = (-4.0, 0.0);
+
+    #[inline(always)]
+    fn obj_map<const D: usize>(f: &SVector<f64, D>, sigma: f64) -> SVector<f64, OBJ_N> {
+        let mut u = SVector::zeros();
+        u[0] = sigma;
+        for k in 0..D {
+            u[1 + k] = 2.0 * f[k];
+        }
+        u[1 + D] = sigma;
+        u
+    }
+
+    #[inline(always)]
+    fn obj_h<const D: usize>() -> SVector<f64, OBJ_N> {
+        let mut h = SVector::zeros();
+        h[0] = 1.0;
+        h[1 + D] = -1.0;
+        h
+    }
+
+    #[inline(always)]
+    fn obj_pull_back<const D: usize>(v: &SVector<f64, OBJ_N>) -> (SVector<f64, D>, f64) {
+        (SVector::from_fn(|k, _| 2.0 * v[1 + k]), v[0] + v[1 + D])
+    }
+}
+
+impl Conic for MaxNormal {
+    const SHARED_EPIGRAPH: bool = true;
+    const OBJ_SOC: bool = false;
+    const OBJ_LP: bool = true;
+}

@@ -9,6 +9,7 @@ use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
 
 use crate::model::{Bounds, ContactModel, NORMAL};
 use crate::solver::newton::BlockFactor;
+use crate::solver::primal_dual::PdContact;
 
 /// Objective values of the current forces.
 #[derive(Clone, Copy, Debug, Default)]
@@ -51,6 +52,8 @@ pub(crate) struct Group<C, const D: usize> {
     /// The barrier method's gradient of t·c + φ with respect to f_i and u_i (for the line
     /// search's slope).
     pub grad: Vec<(SVector<f64, D>, f64)>,
+    /// The primal–dual method's state of each contact.
+    pub pd: Vec<PdContact<D>>,
 }
 
 impl<C: ContactModel<D>, const D: usize> Group<C, D> {
@@ -70,6 +73,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
             u_slack_prev: Vec::with_capacity(n),
             factor: Vec::with_capacity(n),
             grad: Vec::with_capacity(n),
+            pd: Vec::with_capacity(n),
         }
     }
 
@@ -102,6 +106,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         self.u_slack_prev.push(0.0);
         self.factor.push(BlockFactor::default());
         self.grad.push((SVector::zeros(), 0.0));
+        self.pd.push(PdContact::default());
     }
 
     /// Σ A_i A_iᵀ in user rows.

@@ -9,6 +9,8 @@
 //! - `subproblem.rs`: the barrier terms of phase I and of each objective;
 //! - `line_search.rs`: the barrier method's line search;
 //! - `barrier.rs`: the paper's barrier method (phase I, phase II, warm start);
+//! - `conic.rs`, `primal_dual.rs`: each objective's conic form and the primal–dual
+//!   interior-point method for cold solves;
 //! - `certificate.rs`: dual bounds and infeasibility certificates;
 //! - `dense_kkt.rs`: the full KKT system written out densely, for tests and benchmarks.
 //!
@@ -24,6 +26,7 @@ mod group;
 mod line_search;
 mod newton;
 mod objective;
+mod primal_dual;
 mod subproblem;
 
 pub use dense_kkt::NewtonSystem;
@@ -35,11 +38,12 @@ use crate::model::{PointContact, SoftContact};
 use crate::problem::{
     Contact, Field, Objective, Problem, SetupError, validate_contact, validate_wrench,
 };
-use crate::settings::Settings;
+use crate::settings::{Method, Settings};
 use crate::solution::{Solution, Status, Steps};
 use barrier::Outcome;
 use group::{Group, Values};
 use objective::{Mode, with_mode};
+use primal_dual::PdGlobal;
 
 /// A null-direction component of the wrench above this (relative) makes it unreachable.
 const NULL_TOL: f64 = 1e-9;
@@ -108,6 +112,12 @@ pub struct Solver {
     it: Iterate,
     /// Best lower bound proved during this solve (internal units).
     best_bound: f64,
+    /// Whether the groups' forces hold the object (so a stopped solve can report their value).
+    feasible_forces: bool,
+    /// The primal–dual method's global variables.
+    pd: PdGlobal,
+    /// The primal–dual method's last factorised reduced system.
+    pd_last: Option<newton::ReducedFactor>,
     warm: Option<WarmState>,
     solution: Solution,
 }
@@ -179,6 +189,9 @@ impl Solver {
                 t: 1.0,
             },
             best_bound: 0.0,
+            feasible_forces: false,
+            pd: PdGlobal::new(),
+            pd_last: None,
             warm: None,
             solution: Solution::new(&dims),
         };
@@ -379,6 +392,7 @@ impl Solver {
         self.solution.steps = Steps::default();
         self.solution.warm_started = false;
         self.best_bound = 0.0;
+        self.feasible_forces = false;
         let status = self.run(warm);
         self.finish(status);
         &self.solution
@@ -414,7 +428,11 @@ impl Solver {
             self.solution.dual = [0.0; 6];
             return Status::Optimal;
         }
-        if warm && let Some(ws) = self.warm {
+        let method = self.settings.method;
+        if warm
+            && method != Method::PrimalDual
+            && let Some(ws) = self.warm
+        {
             match self.warm_start::<K>(ws) {
                 Outcome::Done(status) => {
                     self.solution.warm_started = true;
@@ -426,7 +444,10 @@ impl Solver {
                 }
             }
         }
-        self.barrier_cold::<K>()
+        match method {
+            Method::Barrier => self.barrier_cold::<K>(),
+            Method::Auto | Method::PrimalDual => self.primal_dual::<K>(),
+        }
     }
 
     fn steps_used(&self) -> u32 {
@@ -551,7 +572,13 @@ impl Solver {
                 return;
             }
             Status::IterationLimit | Status::NumericalTrouble => {
-                sol.value = value;
+                // The value of forces that hold the object bounds the optimum from above;
+                // without such forces nothing is known.
+                sol.value = if self.feasible_forces {
+                    value
+                } else {
+                    f64::INFINITY
+                };
                 // Still certified: the best bound any iterate proved (the forces are feasible
                 // whenever phase II was reached), just not within the requested gap.
                 sol.lower_bound = best;

@@ -235,7 +235,7 @@ impl ReducedFactor {
         for k in 0..6 {
             m[(k, k)] += null_mask[k];
         }
-        let chol = m.cholesky()?;
+        let chol = cholesky6_regularised(m)?;
         Some(Self {
             chol,
             s11,
@@ -263,4 +263,35 @@ impl ReducedFactor {
         };
         (ds.is_finite() && dnu.iter().all(|x| x.is_finite())).then_some((ds, dnu))
     }
+}
+
+/// First relative diagonal shift [`cholesky6_regularised`] tries, and how many times it grows
+/// tenfold.
+const REDUCED_SHIFT: f64 = 1e-15;
+const REDUCED_RETRIES: usize = 8;
+
+/// Cholesky of the 6×6 reduced matrix, or, when roundoff has made it numerically indefinite
+/// (its condition number beyond 1e16, as at the very end of an interior-point solve), of the
+/// matrix plus a small diagonal shift relative to its largest diagonal entry. The shifted
+/// factor gives an inexact step, which iterative refinement or the next iteration corrects.
+fn cholesky6_regularised(m: Matrix6<f64>) -> Option<Cholesky<f64, U6>> {
+    if let Some(c) = m.cholesky() {
+        return Some(c);
+    }
+    let top = (0..6).map(|k| m[(k, k)]).fold(0.0f64, f64::max);
+    if !(top > 0.0 && top.is_finite()) {
+        return None;
+    }
+    let mut shift = REDUCED_SHIFT * top;
+    for _ in 0..REDUCED_RETRIES {
+        let mut shifted = m;
+        for k in 0..6 {
+            shifted[(k, k)] += shift;
+        }
+        if let Some(c) = shifted.cholesky() {
+            return Some(c);
+        }
+        shift *= 10.0;
+    }
+    None
 }
