@@ -25,7 +25,7 @@ MAX_CONTACTS = 32
 MESSAGE_LEN = 92
 
 KIND_REGISTER, KIND_SOLVE, KIND_UNREGISTER = 1, 2, 3
-FLAG_NOTIFY = 1
+FLAG_NOTIFY, FLAG_POSE = 1, 2
 CONTACT_HAS_TANGENT, CONTACT_HAS_MAX_NORMAL, CONTACT_HAS_MIN_NORMAL = 1, 2, 4
 CODES = {0: "ok", 1: "invalid", 2: "unknown_session", 3: "too_many_contacts",
          4: "server_full", 5: "bad_kind"}
@@ -71,7 +71,7 @@ class ForceVec(ctypes.Structure):
 
 
 class Request(ctypes.Structure):
-    """``fopd::Request`` (3720 bytes)."""
+    """``fopd::Request`` (3800 bytes)."""
 
     _fields_ = [
         ("kind", ctypes.c_uint32),
@@ -88,6 +88,8 @@ class Request(ctypes.Structure):
         ("lower_target", ctypes.c_double),
         ("warm_start", ctypes.c_uint32),
         ("reserved2", ctypes.c_uint32),
+        ("pose", ctypes.c_double * 7),
+        ("object_size", Vec3),
         ("contacts", ContactVec),
     ]
 
@@ -127,8 +129,9 @@ class Response(ctypes.Structure):
 
 # The layout contract with the Rust side (crates/fopd/src/msg.rs).
 assert ctypes.sizeof(ContactMsg) == 112
-assert ctypes.sizeof(Request) == 3720 and ctypes.alignment(Request) == 8
-assert Request.contacts.offset == 128
+assert ctypes.sizeof(Request) == 3800 and ctypes.alignment(Request) == 8
+assert Request.pose.offset == 128 and Request.object_size.offset == 184
+assert Request.contacts.offset == 208
 assert ctypes.sizeof(Response) == 1768 and ctypes.alignment(Response) == 8
 assert Response.message.offset == 132 and Response.forces.offset == 224
 
@@ -221,6 +224,7 @@ class FopdClient:
         req.upper_target = math.nan
         req.lower_target = math.nan
         req.warm_start = 1
+        req.pose[6] = 1.0
         for i, c in enumerate(contacts):
             m = req.contacts.data[i]
             m.position = Vec3(*c["position"])
@@ -246,13 +250,21 @@ class FopdClient:
         self.server_event_mode = r["server_mode"] == "event"
         return r
 
-    def solve(self, wrench):
-        """Solves the registered grasp for a wrench (re-registers if the daemon restarted)."""
+    def solve(self, wrench, pose=None):
+        """Solves the registered grasp for a wrench (re-registers if the daemon restarted).
+
+        ``pose`` (x, y, z, qx, qy, qz, qw), the object's pose in the world, is optional; the
+        daemon only uses it to draw the Foxglove scene.
+        """
         for _ in range(2):
             req = Request()
             req.kind = KIND_SOLVE
             req.session = self.session
             req.wrench = Vec6(*wrench)
+            req.pose[6] = 1.0
+            if pose is not None:
+                req.flags = FLAG_POSE
+                req.pose = (ctypes.c_double * 7)(*pose)
             r = self._result(self._call(req))
             if r["code"] == "unknown_session" and self.register_request is not None:
                 self._reregister()

@@ -5,7 +5,8 @@
 //!
 //! Exit codes (all subcommands): 0 everything solved (infeasible is a valid answer) or
 //! agreed; 1 some problem errored (or, for `check`, disagreed with its reference); 2 the
-//! input could not be read or parsed (or the command line was invalid).
+//! input could not be read or parsed (or the command line was invalid). `replay` adds 3 (a
+//! log is cut off or still being written) and 4 (a log is corrupt); see `replay.rs`.
 
 mod check;
 mod closure;

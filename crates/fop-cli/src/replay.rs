@@ -2,7 +2,16 @@
 //! library and report differences, Newton steps and solve times. The logic lives in
 //! `fopd::replay`; this module only parses arguments and prints.
 //!
-//! Exit codes: 0 no mismatch, 1 mismatches found, 2 the log could not be read.
+//! Every file is checked (lengths, chunk CRCs, LZ4 checksums, data and summary section
+//! CRCs) and reported as complete, in progress, cut off (with the last good record's time) or
+//! corrupt (with the byte offset); only intact records are replayed.
+//!
+//! Exit codes, the first that applies:
+//! - 2: a file could not be read at all, or holds no fopd request, or the command line is bad;
+//! - 4: a file is corrupt (replayed up to the corruption);
+//! - 1: a replayed answer differs from the logged one;
+//! - 3: a file is cut off or still being written (replayed up to its last intact chunk);
+//! - 0: every file is complete and every answer agrees.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -47,9 +56,18 @@ pub fn run(args: Args) -> ExitCode {
     } else {
         print!("{}", format_report(&report));
     }
-    if report.mismatches == 0 {
-        ExitCode::SUCCESS
+    ExitCode::from(exit_code(&report))
+}
+
+/// The exit code of a replay that could read its files (see the module docs).
+fn exit_code(r: &fopd::replay::ReplayReport) -> u8 {
+    if r.corrupt {
+        4
+    } else if r.mismatches > 0 {
+        1
+    } else if !r.complete {
+        3
     } else {
-        ExitCode::from(1)
+        0
     }
 }

@@ -19,6 +19,11 @@
 //! [`Client::solve`] blocks up to the timeout. Loops that must never block use
 //! [`Client::send`] and then [`Client::poll`] once per cycle. Both transparently re-register
 //! the grasp when the daemon answers "unknown session" (it was restarted).
+//! [`Client::solve_at`] and [`Client::send_at`] also send the object's pose in the world,
+//! which the daemon only uses to draw the Foxglove scene.
+//!
+//! Dropping a client releases its session at once (a best-effort unregister request), so a
+//! daemon with few slots can serve the next client immediately.
 
 use std::time::{Duration, Instant};
 
@@ -112,6 +117,7 @@ struct InFlight {
     response: Pending,
     kind: u32,
     wrench: [f64; 6],
+    pose: Option<[f64; 7]>,
     sent: Instant,
 }
 
@@ -126,8 +132,8 @@ pub struct Client {
     seq: u64,
     server_event_mode: bool,
     in_flight: Option<InFlight>,
-    /// Wrench to send once a transparent re-register (non-blocking path) completes.
-    resend_after_register: Option<[f64; 6]>,
+    /// Wrench (and pose) to send once a transparent re-register (non-blocking path) completes.
+    resend_after_register: Option<([f64; 6], Option<[f64; 7]>)>,
     last: Box<Response>,
     reregistrations: u64,
     corrupt_len: Option<u64>,
@@ -245,8 +251,20 @@ impl Client {
         problem: &fop::Problem,
         settings: &fop::Settings,
     ) -> Result<&Response, ClientError> {
+        self.register_with_object(problem, settings, [0.0; 3])
+    }
+
+    /// Like [`register`](Self::register), and tells the daemon the extents of the object's
+    /// box (object frame, metres) so the Foxglove scene can draw it.
+    pub fn register_with_object(
+        &mut self,
+        problem: &fop::Problem,
+        settings: &fop::Settings,
+        object_size: [f64; 3],
+    ) -> Result<&Response, ClientError> {
         let mut req =
             Request::register(problem, settings).map_err(|_| ClientError::TooManyContacts)?;
+        req.object_size = object_size;
         if self.opts.wait == WaitMode::Event {
             req.flags |= msg::FLAG_NOTIFY;
         }
@@ -297,17 +315,31 @@ impl Client {
 
     /// Solves the registered grasp for `wrench`, blocking up to the timeout.
     pub fn solve(&mut self, wrench: [f64; 6]) -> Result<&Response, ClientError> {
+        self.solve_pose(wrench, None)
+    }
+
+    /// Like [`solve`](Self::solve), also sending the object's pose in the world
+    /// (`[x, y, z, qx, qy, qz, qw]`; the daemon draws the scene with it).
+    pub fn solve_at(&mut self, wrench: [f64; 6], pose: [f64; 7]) -> Result<&Response, ClientError> {
+        self.solve_pose(wrench, Some(pose))
+    }
+
+    fn solve_pose(
+        &mut self,
+        wrench: [f64; 6],
+        pose: Option<[f64; 7]>,
+    ) -> Result<&Response, ClientError> {
         if self.register.is_none() {
             return Err(ClientError::Usage("solve before register"));
         }
         self.in_flight = None;
         self.resend_after_register = None;
-        self.send_small(kind::SOLVE, wrench)?;
+        self.send_small(kind::SOLVE, wrench, pose)?;
         self.wait_in_flight()?;
         if self.last.code() == Some(Code::UnknownSession) {
             self.reregistrations += 1;
             self.register_blocking()?;
-            self.send_small(kind::SOLVE, wrench)?;
+            self.send_small(kind::SOLVE, wrench, pose)?;
             self.wait_in_flight()?;
         }
         check(&self.last)?;
@@ -316,13 +348,36 @@ impl Client {
 
     /// Sends a solve request without waiting. Fails if a request is still pending.
     pub fn send(&mut self, wrench: [f64; 6]) -> Result<(), ClientError> {
+        self.send_pose(wrench, None)
+    }
+
+    /// Like [`send`](Self::send), also sending the object's pose in the world.
+    pub fn send_at(&mut self, wrench: [f64; 6], pose: [f64; 7]) -> Result<(), ClientError> {
+        self.send_pose(wrench, Some(pose))
+    }
+
+    fn send_pose(&mut self, wrench: [f64; 6], pose: Option<[f64; 7]>) -> Result<(), ClientError> {
         if self.register.is_none() {
             return Err(ClientError::Usage("send before register"));
         }
         if self.in_flight.is_some() {
             return Err(ClientError::Usage("a request is still pending"));
         }
-        self.send_small(kind::SOLVE, wrench)
+        self.send_small(kind::SOLVE, wrench, pose)
+    }
+
+    /// Releases the session now (blocking up to the timeout). Dropping the client does the
+    /// same without waiting for the answer.
+    pub fn unregister(&mut self) -> Result<(), ClientError> {
+        if self.register.is_none() {
+            return Ok(());
+        }
+        self.in_flight = None;
+        self.resend_after_register = None;
+        self.send_small(kind::UNREGISTER, [0.0; 6], None)?;
+        self.register = None;
+        self.wait_in_flight()?;
+        check(&self.last)
     }
 
     /// True while a request sent by [`send`](Self::send) is unanswered.
@@ -357,14 +412,14 @@ impl Client {
                 let f = self.in_flight.take().expect("in flight");
                 if f.kind == kind::REGISTER {
                     self.finish_register()?;
-                    if let Some(w) = self.resend_after_register.take() {
-                        self.send_small(kind::SOLVE, w)?;
+                    if let Some((w, pose)) = self.resend_after_register.take() {
+                        self.send_small(kind::SOLVE, w, pose)?;
                     }
                     return Ok(None);
                 }
                 if self.last.code() == Some(Code::UnknownSession) && self.register.is_some() {
                     self.reregistrations += 1;
-                    self.resend_after_register = Some(f.wrench);
+                    self.resend_after_register = Some((f.wrench, f.pose));
                     self.send_register()?;
                     return Ok(None);
                 }
@@ -379,6 +434,7 @@ impl Client {
         response: Pending,
         kind: u32,
         wrench: [f64; 6],
+        pose: Option<[f64; 7]>,
     ) -> Result<(), ClientError> {
         if response.number_of_server_connections() == 0 {
             return Err(ClientError::NoServer);
@@ -392,6 +448,7 @@ impl Client {
             response,
             kind,
             wrench,
+            pose,
             sent: Instant::now(),
         });
         Ok(())
@@ -407,19 +464,34 @@ impl Client {
         let mut loan = loan.write_payload(*req);
         if let Some(len) = self.corrupt_len {
             let p = (loan.payload_mut() as *mut Request).cast::<u8>();
-            // SAFETY: offset 3712 is the u64 length of `contacts` inside the Request (checked
-            // by the layout tests); the payload is never dropped as a Rust value.
-            unsafe { p.add(3712).cast::<u64>().write_unaligned(len) };
+            // SAFETY: CONTACTS_LEN_OFFSET is the u64 length of `contacts` inside the Request
+            // (checked by the layout tests); the payload is never dropped as a Rust value.
+            unsafe {
+                p.add(msg::CONTACTS_LEN_OFFSET)
+                    .cast::<u64>()
+                    .write_unaligned(len)
+            };
         }
         let pending = loan.send().map_err(ipc("send request"))?;
         // A fresh register always tells us the server mode; until then, notify.
         self.server_event_mode = true;
-        self.after_send(pending, kind::REGISTER, wrench)
+        self.after_send(pending, kind::REGISTER, wrench, None)
     }
 
-    fn send_small(&mut self, kind: u32, wrench: [f64; 6]) -> Result<(), ClientError> {
+    fn send_small(
+        &mut self,
+        kind: u32,
+        wrench: [f64; 6],
+        pose: Option<[f64; 7]>,
+    ) -> Result<(), ClientError> {
         self.seq += 1;
-        let flags = self.register.as_ref().map_or(0, |r| r.flags);
+        let mut flags = self
+            .register
+            .as_ref()
+            .map_or(0, |r| r.flags & msg::FLAG_NOTIFY);
+        if pose.is_some() {
+            flags |= msg::FLAG_POSE;
+        }
         let mut loan = self.rpc.loan_uninit().map_err(ipc("loan request"))?;
         // SAFETY: the loaned payload is valid for writes of a Request; `write_small_request`
         // initialises every field.
@@ -431,11 +503,12 @@ impl Client {
                 self.seq,
                 self.session,
                 wrench,
+                pose.unwrap_or(msg::IDENTITY_POSE),
             );
             loan.assume_init()
         };
         let pending = loan.send().map_err(ipc("send request"))?;
-        self.after_send(pending, kind, wrench)
+        self.after_send(pending, kind, wrench, pose)
     }
 
     fn wait_in_flight(&mut self) -> Result<(), ClientError> {
@@ -469,6 +542,18 @@ impl Client {
                     core::hint::spin_loop();
                 }
             }
+        }
+    }
+}
+
+impl Drop for Client {
+    /// Releases the session at once: a best-effort unregister that is not waited for (the
+    /// daemon also frees the slots of clients whose port is gone, see `fopd::server`).
+    fn drop(&mut self) {
+        if self.register.is_some() && self.session != 0 {
+            self.in_flight = None;
+            let _ = self.send_small(kind::UNREGISTER, [0.0; 6], None);
+            self.in_flight = None;
         }
     }
 }

@@ -9,6 +9,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::msg::MAX_CONTACTS;
 
+/// Default of [`Config::newton_step_cap`]: the library's default step limit.
+pub const DEFAULT_NEWTON_STEP_CAP: u32 = 200;
+/// Largest accepted [`Config::newton_step_cap`].
+pub const MAX_NEWTON_STEP_CAP: u32 = 10_000;
+
 /// How the server thread waits for requests.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -57,6 +62,9 @@ pub struct Config {
     pub abs_tol: f64,
     /// Default Newton step limit for clients that send 0.
     pub max_newton_steps: u32,
+    /// Most Newton steps a client may ask for per solve; a register asking for more is
+    /// rejected. This bounds the work of one request (see `fopd::server`).
+    pub newton_step_cap: u32,
     /// Directory for MCAP logs; logging is off if `None`.
     pub log_dir: Option<PathBuf>,
     /// Rotate the MCAP file when it exceeds this many bytes (checked at each flush).
@@ -83,6 +91,7 @@ impl Default for Config {
             rel_tol: fop::Settings::default().rel_tol,
             abs_tol: fop::Settings::default().abs_tol,
             max_newton_steps: fop::Settings::default().max_newton_steps,
+            newton_step_cap: DEFAULT_NEWTON_STEP_CAP,
             log_dir: Some(PathBuf::from("fopd-logs")),
             max_file_bytes: 512 * 1024 * 1024,
             flush_ms: 500,
@@ -161,8 +170,14 @@ impl Config {
         if !(self.abs_tol.is_finite() && self.abs_tol >= 0.0) {
             return bad("abs_tol", "must be non-negative and finite");
         }
-        if self.max_newton_steps == 0 {
-            return bad("max_newton_steps", "must be positive");
+        if self.newton_step_cap == 0 || self.newton_step_cap > MAX_NEWTON_STEP_CAP {
+            return bad("newton_step_cap", "must be in 1..=10000");
+        }
+        if self.max_newton_steps == 0 || self.max_newton_steps > self.newton_step_cap {
+            return bad(
+                "max_newton_steps",
+                "must be positive and at most newton_step_cap",
+            );
         }
         if self.queue_capacity < 16 {
             return bad("queue_capacity", "must be at least 16");
@@ -216,7 +231,7 @@ pub fn effective_settings(req: &crate::msg::Request, cfg: &Config) -> fop::Setti
         } else {
             req.max_newton_steps
         },
-        warm_start: req.warm_start != 0,
+        warm_start: req.warm_start == 1,
         warm_start_max_steps: d.warm_start_max_steps,
         upper_target: (!req.upper_target.is_nan()).then_some(req.upper_target),
         lower_target: (!req.lower_target.is_nan()).then_some(req.lower_target),

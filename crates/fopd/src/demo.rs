@@ -58,6 +58,46 @@ pub fn wrench_at(t: f64) -> [f64; 6] {
     fop_models::object_wrench(&demo_object(), &Pose::identity(), EARTH_GRAVITY, &motion)
 }
 
+/// The box's pose in the world at time `t` (s): `[x, y, z, qx, qy, qz, qw]`, the motion of
+/// [`wrench_at`] (sent with each solve so the Foxglove scene moves the box).
+pub fn pose_at(t: f64) -> [f64; 7] {
+    let (a, b, om) = (0.15, 0.05, 2.0 * std::f64::consts::PI * 0.5);
+    let yaw = 0.5 * (om * t).sin();
+    let (s, c) = (0.5 * yaw).sin_cos();
+    [
+        a * (om * t).sin(),
+        a / 2.0 * (2.0 * om * t).sin(),
+        b * (om * t / 2.0).sin(),
+        0.0,
+        0.0,
+        s,
+        c,
+    ]
+}
+
+/// Extents of [`demo_object`] (for the scene).
+pub const DEMO_OBJECT_SIZE: [f64; 3] = [0.08, 0.08, 0.08];
+
+/// A grasp of `m` point contacts spread over a sphere of radius 5 cm (inward normals,
+/// μ = 0.5) holding 1 kg: the largest problem a default daemon accepts is `wide_grasp(32)`.
+pub fn wide_grasp(m: usize) -> fop::Problem {
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    let contacts = (0..m)
+        .map(|i| {
+            let z = 1.0 - 2.0 * (i as f64 + 0.5) / m as f64;
+            let r = (1.0 - z * z).sqrt();
+            let phi = golden * i as f64;
+            let d = [r * phi.cos(), r * phi.sin(), z];
+            fop::Contact::point(d.map(|v| 0.05 * v), d.map(|v| -v), 0.5)
+        })
+        .collect();
+    fop::Problem {
+        contacts,
+        wrench: [0.3, -0.2, -9.81, 0.01, -0.02, 0.005],
+        objective: fop::Objective::MaxForce,
+    }
+}
+
 /// Demo settings.
 #[derive(Clone, Debug)]
 pub struct DemoOptions {
@@ -192,7 +232,7 @@ fn controller(service: &str, opts: &DemoOptions) -> Result<(DemoReport, ()), Str
     copts.timeout = Duration::from_millis(50);
     let mut client = Client::connect(copts).map_err(|e| e.to_string())?;
     client
-        .register(&demo_grasp(), &fop::Settings::default())
+        .register_with_object(&demo_grasp(), &fop::Settings::default(), DEMO_OBJECT_SIZE)
         .map_err(|e| e.to_string())?;
     let n = (opts.seconds * opts.rate_hz).round() as usize;
     let period = Duration::from_secs_f64(1.0 / opts.rate_hz);
@@ -207,9 +247,10 @@ fn controller(service: &str, opts: &DemoOptions) -> Result<(DemoReport, ()), Str
         if due > now {
             std::thread::sleep(due - now);
         }
-        let w = wrench_at(k as f64 / opts.rate_hz);
+        let t = k as f64 / opts.rate_hz;
+        let w = wrench_at(t);
         let t0 = Instant::now();
-        match client.solve(w) {
+        match client.solve_at(w, pose_at(t)) {
             Ok(r) => {
                 rtt.push(t0.elapsed().as_secs_f64() * 1e6);
                 solve.push(r.solve_ns as f64 / 1e3);

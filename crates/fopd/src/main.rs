@@ -3,6 +3,11 @@
 //! `fopd` (or `fopd run`) serves until SIGINT/SIGTERM with defaults or a TOML config and
 //! flags; `fopd demo` runs the daemon with a simulated 1 kHz controller; `fopd client` is a
 //! small load client used by the fault tests and scripts.
+//!
+//! Exit status of `fopd run`: 0 stopped by SIGINT/SIGTERM with every record logged; 1 could
+//! not start (bad configuration, the service is already served by another daemon, the log
+//! directory cannot be created) or failed; 3 served and stopped, but log records were lost
+//! (the summary says how many and why); 2 bad command line.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -37,46 +42,54 @@ enum Command {
     Client(ClientArgs),
 }
 
+/// `[default: X]` for a help text, from `Config::default()` (the one source of defaults).
+fn dflt(help: &str, value: impl std::fmt::Display) -> String {
+    format!("{help} [default: {value}]")
+}
+
+fn defaults() -> Config {
+    Config::default()
+}
+
+/// Options of `fopd run`. Each overrides the same key of the `--config` file, which
+/// overrides the default shown.
 #[derive(Args, Default, Clone)]
 struct RunArgs {
-    /// TOML configuration file (every key optional).
+    /// TOML configuration file (every key optional; see crates/fopd/fopd.sample.toml).
     #[arg(long, short)]
     config: Option<PathBuf>,
-    /// iceoryx2 service prefix.
-    #[arg(long)]
+    #[arg(long, help = dflt("iceoryx2 service prefix (the service is <prefix>/rpc)", defaults().service))]
     service: Option<String>,
-    /// Server mode: busy (spin, lowest latency) or event (sleep on iceoryx2 events).
-    #[arg(long, value_parser = parse_mode)]
+    #[arg(long, value_parser = parse_mode, help = dflt("Server mode: busy (spin, lowest latency) or event (sleep on iceoryx2 events)", "busy"))]
     mode: Option<ServerMode>,
-    /// Maximum registered clients.
-    #[arg(long)]
+    #[arg(long, help = dflt("Maximum registered clients", defaults().max_clients))]
     max_clients: Option<usize>,
-    /// Maximum contacts per grasp (≤ 32).
-    #[arg(long)]
+    #[arg(long, help = dflt("Maximum contacts per grasp (at most 32)", defaults().max_contacts))]
     max_contacts: Option<usize>,
-    /// Default relative tolerance.
-    #[arg(long)]
+    #[arg(long, help = dflt("Relative tolerance for clients that send 0", defaults().rel_tol))]
     rel_tol: Option<f64>,
-    /// Default absolute tolerance.
-    #[arg(long)]
+    #[arg(long, help = dflt("Absolute tolerance for clients that send 0", format!("{:e}", defaults().abs_tol)))]
     abs_tol: Option<f64>,
-    /// MCAP log directory.
-    #[arg(long)]
+    #[arg(long, help = dflt("Newton step limit for clients that send 0", defaults().max_newton_steps))]
+    max_newton_steps: Option<u32>,
+    #[arg(long, help = dflt("Most Newton steps a client may ask for per solve (bounds the work of one request)", defaults().newton_step_cap))]
+    newton_step_cap: Option<u32>,
+    #[arg(long, help = dflt("MCAP log directory", defaults().log_dir.map_or("<off>".into(), |d| d.display().to_string())))]
     log_dir: Option<PathBuf>,
     /// Disable MCAP logging.
     #[arg(long)]
     no_log: bool,
-    /// Rotate MCAP files above this size (bytes).
-    #[arg(long)]
+    #[arg(long, help = dflt("Rotate MCAP files above this size (bytes)", defaults().max_file_bytes))]
     max_file_bytes: Option<u64>,
-    /// Finish the MCAP chunk and flush the file this often (ms).
-    #[arg(long)]
+    #[arg(long, help = dflt("Finish the MCAP chunk and flush the file this often; also the retry period after a write error (ms)", defaults().flush_ms))]
     flush_ms: Option<u64>,
-    /// Pin the server thread to this CPU.
-    #[arg(long)]
+    #[arg(long, help = dflt("Capacity of the record queue to the MCAP writer", defaults().queue_capacity))]
+    queue_capacity: Option<usize>,
+    #[arg(long, help = dflt("Minimum spacing of Foxglove scene messages per session, 0 = every response (ms)", defaults().scene_period_ms))]
+    scene_period_ms: Option<u64>,
+    #[arg(long, help = dflt("Pin the server thread to this CPU", "not pinned"))]
     server_cpu: Option<usize>,
-    /// Pin the MCAP writer thread to this CPU.
-    #[arg(long)]
+    #[arg(long, help = dflt("Pin the MCAP writer thread to this CPU", "not pinned"))]
     writer_cpu: Option<usize>,
 }
 
@@ -145,6 +158,18 @@ fn build_config(a: &RunArgs) -> Result<Config, String> {
     if let Some(v) = a.abs_tol {
         cfg.abs_tol = v;
     }
+    if let Some(v) = a.max_newton_steps {
+        cfg.max_newton_steps = v;
+    }
+    if let Some(v) = a.newton_step_cap {
+        cfg.newton_step_cap = v;
+    }
+    if let Some(v) = a.queue_capacity {
+        cfg.queue_capacity = v;
+    }
+    if let Some(v) = a.scene_period_ms {
+        cfg.scene_period_ms = v;
+    }
     if let Some(v) = &a.log_dir {
         cfg.log_dir = Some(v.clone());
     }
@@ -167,7 +192,10 @@ fn build_config(a: &RunArgs) -> Result<Config, String> {
     Ok(cfg)
 }
 
-fn run(a: &RunArgs) -> Result<(), String> {
+/// Exit status of a run that lost log records.
+const EXIT_LOG_LOST: u8 = 3;
+
+fn run(a: &RunArgs) -> Result<ExitCode, String> {
     let cfg = build_config(a)?;
     let mut daemon = fopd::Daemon::new(cfg.clone()).map_err(|e| e.to_string())?;
     let (tx, rx) = std::sync::mpsc::channel();
@@ -190,23 +218,40 @@ fn run(a: &RunArgs) -> Result<(), String> {
         "fopd: stopped after {} requests ({} solves, {} errors, {} dead clients reaped)",
         summary.requests, summary.solves, summary.errors, summary.clients_reaped
     );
+    let mut status = ExitCode::SUCCESS;
     if let Some(log) = &summary.log {
         eprintln!(
-            "fopd: logged {} records, dropped {}, files: {}",
+            "fopd: logged {} records, dropped {} ({} queue full, {} write errors), files: {}",
             log.records,
             log.dropped,
+            log.dropped_queue_full,
+            log.dropped_write_error,
             log.files
                 .iter()
                 .map(|f| f.display().to_string())
                 .collect::<Vec<_>>()
                 .join(", ")
         );
+        if let Some(e) = &log.first_error {
+            eprintln!(
+                "fopd: {} log write failures, the first: {e}",
+                log.write_failures
+            );
+        }
+        if log.dropped > 0 {
+            eprintln!(
+                "fopd: {} of {} log records were lost; exit status {EXIT_LOG_LOST}",
+                log.dropped,
+                log.dropped + log.records
+            );
+            status = ExitCode::from(EXIT_LOG_LOST);
+        }
     }
     println!(
         "{}",
         serde_json::to_string(&summary).map_err(|e| e.to_string())?
     );
-    Ok(())
+    Ok(status)
 }
 
 fn print_pct(label: &str, unit: &str, p: &Percentiles) {
@@ -294,8 +339,8 @@ fn client_cmd(a: &ClientArgs) -> Result<(), String> {
         if due > now {
             std::thread::sleep(due - now);
         }
-        let w = demo::wrench_at(k as f64 / a.rate_hz);
-        match client.solve(w) {
+        let t = k as f64 / a.rate_hz;
+        match client.solve_at(demo::wrench_at(t), demo::pose_at(t)) {
             Ok(r) if r.status() == Some(fop::Status::Optimal) => ok += 1,
             Ok(_) => failed += 1,
             Err(e) => {
@@ -321,11 +366,11 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         None => run(&cli.run),
         Some(Command::Run(a)) => run(a),
-        Some(Command::Demo(a)) => demo_cmd(a),
-        Some(Command::Client(a)) => client_cmd(a),
+        Some(Command::Demo(a)) => demo_cmd(a).map(|()| ExitCode::SUCCESS),
+        Some(Command::Client(a)) => client_cmd(a).map(|()| ExitCode::SUCCESS),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(e) => {
             eprintln!("fopd: {e}");
             ExitCode::FAILURE

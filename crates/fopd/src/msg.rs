@@ -7,26 +7,28 @@
 //! in `examples/python/fopd_client.py` does it with `ctypes`); the offsets are checked by the
 //! tests at the bottom of this file.
 //!
-//! ## `fopd::Request` (size 3720, align 8)
+//! ## `fopd::Request` (size 3800, align 8)
 //!
 //! | offset | type | field | meaning |
 //! |---|---|---|---|
 //! | 0 | u32 | `kind` | 1 = register, 2 = solve, 3 = unregister |
-//! | 4 | u32 | `flags` | bit 0: wake me with an iceoryx2 event on `<service>/client/<client id>` |
+//! | 4 | u32 | `flags` | bit 0: wake me with an iceoryx2 event on `<service>/client/<client id>`; bit 1: `pose` is set |
 //! | 8 | u64 | `seq` | client sequence number, echoed in the response |
 //! | 16 | u64 | `session` | session handle returned by register (ignored by register) |
 //! | 24 | u64 | `reserved` | 0 |
 //! | 32 | f64×6 | `wrench` | external wrench (force, torque) to be balanced |
 //! | 80 | u32 | `objective` | 0 max_force, 1 sum_force, 2 sum_squares, 3 max_normal (register) |
-//! | 84 | u32 | `max_newton_steps` | 0 = default (register) |
+//! | 84 | u32 | `max_newton_steps` | 0 = default; at most the daemon's `newton_step_cap` (register) |
 //! | 88 | f64 | `rel_tol` | 0 = server default (register) |
 //! | 96 | f64 | `abs_tol` | 0 = server default (register) |
 //! | 104 | f64 | `upper_target` | early exit once value < target; NaN = none (register) |
 //! | 112 | f64 | `lower_target` | early exit once bound > target; NaN = none (register) |
-//! | 120 | u32 | `warm_start` | 1 = warm-start consecutive solves (register) |
+//! | 120 | u32 | `warm_start` | 1 = warm-start consecutive solves, 0 = cold (register) |
 //! | 124 | u32 | `reserved2` | 0 |
-//! | 128 | ContactMsg×32 | `contacts.data` | contacts (register) |
-//! | 3712 | u64 | `contacts.len` | number of contacts |
+//! | 128 | f64×7 | `pose` | object pose in the world: position x y z, quaternion x y z w (if `flags` bit 1) |
+//! | 184 | f64×3 | `object_size` | object box extents for the Foxglove scene, 0 = unknown (register) |
+//! | 208 | ContactMsg×32 | `contacts.data` | contacts (register) |
+//! | 3792 | u64 | `contacts.len` | number of contacts |
 //!
 //! `contacts` is an iceoryx2 `StaticVec<ContactMsg, 32>`: the element array followed by a
 //! `u64` length.
@@ -43,7 +45,12 @@
 //! | 88 | f64 | `max_normal` (used if `flags` bit 1) |
 //! | 96 | f64 | `min_normal` (used if `flags` bit 2) |
 //! | 104 | u32 | `model`: 0 point contact, 1 soft contact |
-//! | 108 | u32 | `flags` |
+//! | 108 | u32 | `flags`: bit 0 tangent, bit 1 max_normal, bit 2 min_normal |
+//!
+//! The daemon rejects (code 1, `invalid`) any value it does not know: a request flag bit
+//! other than bits 0–1, a contact `model` other than 0 or 1, a contact flag bit other than
+//! bits 0–2, `warm_start` other than 0 or 1, an objective code above 3, and a
+//! `max_newton_steps` above its cap. `error_field` and `message` name the field.
 //!
 //! ## `fopd::Response` (size 1768, align 8)
 //!
@@ -64,7 +71,7 @@
 //! | 112 | u32 | `warm_started` | 1 if the solve started from the previous solution |
 //! | 116 | i32 | `error_contact` | contact index named by an error, −1 if none |
 //! | 120 | u64 | `solve_ns` | server-side solve time in nanoseconds |
-//! | 128 | u32 | `error_field` | [`fop::Field`] index + 1 of a rejected field, 0 if none |
+//! | 128 | u32 | `error_field` | rejected field: 1–10 a [`fop::Field`] (index in [`FIELDS`] + 1), 11 `model`, 12 `flags`, 13 `pose`, 14 `object_size`; 0 none |
 //! | 132 | u8×92 | `message` | NUL-padded UTF-8 error text |
 //! | 224 | f64×6×32 | `forces.data` | per contact: global force (3), then moment τ·n̂ (3) |
 //! | 1760 | u64 | `forces.len` | number of contacts |
@@ -74,6 +81,8 @@ use iceoryx2_bb_container::vector::{StaticVec, Vector};
 
 /// Compile-time capacity of contacts per grasp (the runtime limit can be lower).
 pub const MAX_CONTACTS: usize = 32;
+/// Byte offset of the `u64` contact count inside a [`Request`].
+pub const CONTACTS_LEN_OFFSET: usize = 208 + MAX_CONTACTS * 112;
 /// Length of the error text buffer in a [`Response`].
 pub const MESSAGE_LEN: usize = 92;
 
@@ -89,12 +98,32 @@ pub mod kind {
 
 /// Request flag: the client wants an iceoryx2 event after each response.
 pub const FLAG_NOTIFY: u32 = 1;
+/// Request flag: `pose` holds the object's pose in the world (drawn in the Foxglove scene).
+pub const FLAG_POSE: u32 = 2;
+/// Every request flag bit the daemon knows; others are rejected.
+pub const REQUEST_FLAGS: u32 = FLAG_NOTIFY | FLAG_POSE;
 /// Contact flag: `tangent` is given.
 pub const CONTACT_HAS_TANGENT: u32 = 1;
 /// Contact flag: `max_normal` is given.
 pub const CONTACT_HAS_MAX_NORMAL: u32 = 2;
 /// Contact flag: `min_normal` is given.
 pub const CONTACT_HAS_MIN_NORMAL: u32 = 4;
+/// Every contact flag bit the daemon knows; others are rejected.
+pub const CONTACT_FLAGS: u32 =
+    CONTACT_HAS_TANGENT | CONTACT_HAS_MAX_NORMAL | CONTACT_HAS_MIN_NORMAL;
+/// Contact model: point contact with Coulomb friction.
+pub const MODEL_POINT: u32 = 0;
+/// Contact model: soft contact (elliptic, torsion coefficient `torsion`).
+pub const MODEL_SOFT: u32 = 1;
+
+/// `error_field` of a contact's unknown `model`.
+pub const FIELD_MODEL: u32 = 11;
+/// `error_field` of unknown request or contact flag bits (`error_contact` says which contact).
+pub const FIELD_FLAGS: u32 = 12;
+/// `error_field` of a non-finite or zero-quaternion `pose`.
+pub const FIELD_POSE: u32 = 13;
+/// `error_field` of a negative or non-finite `object_size`.
+pub const FIELD_OBJECT_SIZE: u32 = 14;
 
 /// Outcome of a request at the protocol level (the solver outcome is in `status`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -239,9 +268,16 @@ pub struct Request {
     pub warm_start: u32,
     /// Zero.
     pub reserved2: u32,
+    /// Object pose in the world, `[x, y, z, qx, qy, qz, qw]` (if `flags & FLAG_POSE`).
+    pub pose: [f64; 7],
+    /// Object box extents for the scene, zeros = unknown (register).
+    pub object_size: [f64; 3],
     /// The grasp (register).
     pub contacts: StaticVec<ContactMsg, MAX_CONTACTS>,
 }
+
+/// The identity pose `[0, 0, 0, 0, 0, 0, 1]`.
+pub const IDENTITY_POSE: [f64; 7] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0];
 
 impl Default for Request {
     fn default() -> Self {
@@ -260,6 +296,8 @@ impl Default for Request {
             lower_target: f64::NAN,
             warm_start: 1,
             reserved2: 0,
+            pose: IDENTITY_POSE,
+            object_size: [0.0; 3],
             contacts: StaticVec::new(),
         }
     }
@@ -295,6 +333,8 @@ impl Request {
             lower_target: self.lower_target,
             warm_start: self.warm_start,
             reserved2: self.reserved2,
+            pose: self.pose,
+            object_size: self.object_size,
             contacts: StaticVec::new(),
         }
     }
@@ -482,7 +522,8 @@ impl Response {
 }
 
 /// Writes a solve/unregister request into uninitialised shared memory without touching the
-/// contact array (only its length is set to zero), so a solve request costs ~130 bytes.
+/// contact array (only its length is set to zero), so a solve request costs ~210 bytes.
+/// `pose` is written as given; pass [`IDENTITY_POSE`] and no [`FLAG_POSE`] if there is none.
 ///
 /// # Safety
 /// `p` must be valid for writes of a `Request`.
@@ -493,6 +534,7 @@ pub unsafe fn write_small_request(
     seq: u64,
     session: u64,
     wrench: [f64; 6],
+    pose: [f64; 7],
 ) {
     use core::ptr::addr_of_mut;
     // SAFETY: the caller guarantees `p` is valid for writes; every scalar field is written and
@@ -512,6 +554,8 @@ pub unsafe fn write_small_request(
         addr_of_mut!((*p).lower_target).write(f64::NAN);
         addr_of_mut!((*p).warm_start).write(1);
         addr_of_mut!((*p).reserved2).write(0);
+        addr_of_mut!((*p).pose).write(pose);
+        addr_of_mut!((*p).object_size).write([0.0; 3]);
         PlacementDefault::placement_default(addr_of_mut!((*p).contacts));
     }
 }
@@ -544,6 +588,20 @@ pub const FIELDS: [fop::Field; 10] = [
     fop::Field::Wrench,
     fop::Field::Setting,
 ];
+
+/// Name of an `error_field` code (`None` for 0 and unknown codes).
+pub fn field_name(code: u32) -> Option<&'static str> {
+    match code {
+        FIELD_MODEL => Some("model"),
+        FIELD_FLAGS => Some("flags"),
+        FIELD_POSE => Some("pose"),
+        FIELD_OBJECT_SIZE => Some("object_size"),
+        _ => code
+            .checked_sub(1)
+            .and_then(|i| FIELDS.get(i as usize))
+            .map(|f| f.name()),
+    }
+}
 
 /// Wire code of a field.
 pub fn field_code(f: fop::Field) -> u32 {
@@ -607,13 +665,15 @@ mod tests {
         assert_eq!(offset_of!(Request, objective), 80);
         assert_eq!(offset_of!(Request, rel_tol), 88);
         assert_eq!(offset_of!(Request, warm_start), 120);
-        assert_eq!(offset_of!(Request, contacts), 128);
-        assert_eq!(size_of::<Request>(), 3720);
+        assert_eq!(offset_of!(Request, pose), 128);
+        assert_eq!(offset_of!(Request, object_size), 184);
+        assert_eq!(offset_of!(Request, contacts), 208);
+        assert_eq!(size_of::<Request>(), 3800);
         assert_eq!(align_of::<Request>(), 8);
         let r = Request::default();
         let base = &r as *const Request as usize;
         let len_ptr = (&r.contacts as *const _ as usize) + MAX_CONTACTS * 112;
-        assert_eq!(len_ptr - base, 3712);
+        assert_eq!(len_ptr - base, CONTACTS_LEN_OFFSET);
     }
 
     #[test]

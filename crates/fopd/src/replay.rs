@@ -5,6 +5,10 @@
 //! warm-started), so the same library gives the same answers. Reported: every difference in
 //! protocol outcome or solver status, and every value difference beyond the tolerance, plus
 //! the distributions of Newton steps and solve time, logged versus replayed.
+//!
+//! Files are read with [`crate::log::read`], which checks every length and CRC: each file is
+//! reported as complete, in progress, cut off (with the time of the last good record) or
+//! corrupt (with the byte offset), and only its intact part is replayed.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -13,7 +17,10 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::demo::Percentiles;
-use crate::log::{LogError, LogRequest, LogResponse, TOPIC_REQUEST, TOPIC_RESPONSE, read_topic};
+use crate::log::read::format_utc;
+use crate::log::{
+    FileState, LogError, LogRequest, LogResponse, TOPIC_REQUEST, TOPIC_RESPONSE, read_log,
+};
 
 /// Replay settings.
 #[derive(Clone, Debug)]
@@ -54,13 +61,34 @@ pub struct Mismatch {
     pub replayed: String,
 }
 
+/// What one file turned out to be.
+#[derive(Clone, Debug, Serialize)]
+pub struct FileReport {
+    /// The file.
+    pub path: PathBuf,
+    /// Complete, in progress, cut off or corrupt.
+    pub state: FileState,
+    /// Byte offset of the cut or the corruption.
+    pub offset: Option<u64>,
+    /// What is wrong, if anything.
+    pub problem: Option<String>,
+    /// Log time of the last intact record (ns since the Unix epoch).
+    pub last_good_ns: Option<u64>,
+    /// Requests read from the file (carried-over registrations included).
+    pub requests: u64,
+}
+
 /// The replay report (also the `--json` output).
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct ReplayReport {
     /// Files read.
     pub files: Vec<PathBuf>,
-    /// False if a file was cut off (crash): it was read up to its last complete chunk.
+    /// What each file turned out to be, in order.
+    pub file_states: Vec<FileReport>,
+    /// True if every file is complete (finished by the writer, every check passed).
     pub complete: bool,
+    /// True if some file is corrupt (a CRC or structure check failed).
+    pub corrupt: bool,
     /// Requests in the log.
     pub requests: u64,
     /// Requests with a logged response that were re-solved and compared.
@@ -107,7 +135,7 @@ pub enum ReplayError {
         /// Parser message.
         message: String,
     },
-    /// No fopd messages at all.
+    /// No fopd messages at all in an intact file.
     #[error("{0}: no fopd requests in this file")]
     Empty(PathBuf),
 }
@@ -322,10 +350,21 @@ pub fn replay_files(paths: &[PathBuf], opts: &ReplayOptions) -> Result<ReplayRep
         us_new: Vec::new(),
     };
     for path in paths {
-        let (raw_q, c1) = read_topic(path, TOPIC_REQUEST)?;
-        let (raw_r, c2) = read_topic(path, TOPIC_RESPONSE)?;
-        rp.report.complete &= c1 && c2;
-        if raw_q.is_empty() {
+        let read = read_log(path, &[TOPIC_REQUEST, TOPIC_RESPONSE])?;
+        let mut topics = read.messages.into_iter();
+        let raw_q = topics.next().unwrap_or_default();
+        let raw_r = topics.next().unwrap_or_default();
+        rp.report.complete &= read.state == FileState::Complete;
+        rp.report.corrupt |= read.state == FileState::Corrupt;
+        rp.report.file_states.push(FileReport {
+            path: path.clone(),
+            state: read.state,
+            offset: read.offset,
+            problem: read.problem,
+            last_good_ns: read.last_good_ns,
+            requests: raw_q.len() as u64,
+        });
+        if raw_q.is_empty() && read.state == FileState::Complete {
             return Err(ReplayError::Empty(path.clone()));
         }
         let reqs: Vec<LogRequest> = decode(path, TOPIC_REQUEST, &raw_q)?;
@@ -369,14 +408,25 @@ pub fn replay_files(paths: &[PathBuf], opts: &ReplayOptions) -> Result<ReplayRep
 pub fn format_report(r: &ReplayReport) -> String {
     use std::fmt::Write;
     let mut s = String::new();
-    for f in &r.files {
-        let _ = writeln!(s, "file: {}", f.display());
-    }
-    if !r.complete {
-        let _ = writeln!(
-            s,
-            "note: a file was cut off (crash?); read up to its last complete chunk"
-        );
+    for f in &r.file_states {
+        let last = f
+            .last_good_ns
+            .map_or_else(|| "no record".to_string(), format_utc);
+        let at = f.offset.map_or(String::new(), |o| format!(" at byte {o}"));
+        let why = f.problem.as_deref().unwrap_or("");
+        let line = match f.state {
+            FileState::Complete => "complete".to_string(),
+            FileState::InProgress => format!(
+                "in progress (a running fopd is writing it): read up to its last flushed chunk, last record {last}"
+            ),
+            FileState::CutOff => format!(
+                "cut off{at} ({why}): read up to its last complete chunk, last good record {last}"
+            ),
+            FileState::Corrupt => format!(
+                "CORRUPT{at}: {why}; replayed only the intact records before it (last {last})"
+            ),
+        };
+        let _ = writeln!(s, "file: {} — {line}", f.path.display());
     }
     let _ = writeln!(
         s,

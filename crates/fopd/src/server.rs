@@ -10,7 +10,40 @@
 //!
 //! Clients that die (even by SIGKILL) are noticed by a janitor thread that removes dead
 //! iceoryx2 nodes; the server then sees their client ports gone from the service and frees
-//! their slots.
+//! their slots. A client that closes cleanly releases its slot at once: its port leaves the
+//! service, and a register that finds every slot taken first frees the slots of clients
+//! whose port is gone before answering `server_full`.
+//!
+//! ## Bounded work per request
+//!
+//! One server thread handles every request, so the work of one request bounds how long it
+//! can delay the others. The daemon bounds it with Newton steps, the unit of work of
+//! `fop::Solver`: a register may ask for at most `newton_step_cap` steps per solve (default
+//! 200, the library default; a larger request is rejected, naming the field), and a step
+//! costs O(M) with M ≤ `max_contacts` ≤ 32. `Solver::solve` cannot be interrupted from
+//! outside, so a wall-clock budget is enforced through this step cap; the worst case of one
+//! capped solve at M = 32 is measured by `fopd-bench --worst-case` (see the README).
+//!
+//! Requests are served fairly: everything that has arrived is taken in, and the next request
+//! served is the oldest one of the client served least recently. A client that keeps several
+//! requests in flight therefore delays another client by at most one (bounded) solve.
+//! Splitting one solve across several requests was considered and not done: with the step
+//! cap one solve is already short, and a split would need solver state the library does not
+//! expose.
+//!
+//! ## Stopping
+//!
+//! SIGINT/SIGTERM (or [`StopHandle::stop`]) are checked after every request and at least
+//! every 50 ms while idle, so the daemon stops within one bounded solve plus a few
+//! milliseconds. Requests still queued then are dropped unanswered (and are not logged).
+//!
+//! ## One daemon per service
+//!
+//! At start the daemon removes the leftovers of dead iceoryx2 nodes (a crashed daemon or
+//! client), then refuses to serve if a live process already has a server on `<service>/rpc`
+//! ([`ServerError::AlreadyServed`] names the service and the pid). Two daemons starting at
+//! the same moment both see each other after creating their server ports; the one whose port
+//! id is larger gives up.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -40,6 +73,16 @@ pub enum ServerError {
     /// Bad configuration.
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
+    /// Another live daemon serves the service.
+    #[error(
+        "service {service} is already served by a running fopd (pid {pid}); stop it or choose another --service"
+    )]
+    AlreadyServed {
+        /// The request-response service name.
+        service: String,
+        /// Process id of the daemon that owns it.
+        pid: i32,
+    },
 }
 
 fn ipc<E: core::fmt::Debug>(what: &str) -> impl FnOnce(E) -> ServerError + '_ {
@@ -105,12 +148,48 @@ fn spawn_janitor(stop: StopHandle) -> std::thread::JoinHandle<()> {
         .expect("spawn janitor thread")
 }
 
+/// Returns the pid of a live process, other than `own_node`, that has a server port on the
+/// service; with `below = Some(id)` only servers whose port id is smaller than `id` count.
+fn live_other_server(
+    service: &iceoryx2::service::port_factory::request_response::PortFactory<
+        ipc::Service,
+        Request,
+        (),
+        Response,
+        (),
+    >,
+    node: &Node<ipc::Service>,
+    below: Option<u128>,
+) -> Option<i32> {
+    use iceoryx2::node::{NodeState, NodeView};
+    let own = node.id().value();
+    let mut alive = Vec::new();
+    let _ = Node::<ipc::Service>::list(node.config(), |state| {
+        if let NodeState::Alive(view) = state {
+            alive.push(view.id().value());
+        }
+        CallbackProgression::Continue
+    });
+    let mut found = None;
+    service.dynamic_config().list_servers(|d| {
+        let id = d.node_id.value();
+        let earlier = below.is_none_or(|b| d.server_id.value() < b);
+        if id != own && earlier && alive.contains(&id) {
+            found = Some(d.node_id.pid::<ipc::Service>().map_or(-1, |p| p.value()));
+            return CallbackProgression::Stop;
+        }
+        CallbackProgression::Continue
+    });
+    found
+}
+
 /// The daemon. Build with [`Daemon::new`], then [`Daemon::run`] until SIGINT/SIGTERM or
 /// [`StopHandle::stop`].
 pub struct Daemon {
     cfg: Config,
     stop: StopHandle,
     ready: Option<std::sync::mpsc::Sender<Result<Vec<PathBuf>, String>>>,
+    opener: Option<crate::log::Opener>,
 }
 
 impl Daemon {
@@ -121,7 +200,15 @@ impl Daemon {
             cfg,
             stop: StopHandle::default(),
             ready: None,
+            opener: None,
         })
+    }
+
+    /// Replaces how log files are opened (fault injection: a test passes an opener whose
+    /// files fail like a full disk). The default creates real files.
+    pub fn with_log_opener(mut self, opener: crate::log::Opener) -> Daemon {
+        self.opener = Some(opener);
+        self
     }
 
     /// A handle that stops [`run`](Self::run) from another thread.
@@ -177,10 +264,25 @@ impl Daemon {
             .max_loaned_requests(4)
             .open_or_create()
             .map_err(ipc("open rpc service"))?;
+        let already = |pid| ServerError::AlreadyServed {
+            service: cfg.rpc_service(),
+            pid,
+        };
+        if let Some(pid) = live_other_server(&service, &node, None) {
+            return Err(already(pid));
+        }
         let server: RpcServer<ipc::Service, Request, (), Response, ()> = service
             .server_builder()
             .create()
-            .map_err(ipc("create server"))?;
+            .map_err(|e| match live_other_server(&service, &node, None) {
+                Some(pid) => already(pid),
+                None => ServerError::Ipc(format!("create server: {e:?}")),
+            })?;
+        // A daemon that started at the same moment also created its port: the smaller port id
+        // keeps the service.
+        if let Some(pid) = live_other_server(&service, &node, Some(server.id().value())) {
+            return Err(already(pid));
+        }
 
         let wake_name: ServiceName = config::wake_service_name(&cfg.service)
             .as_str()
@@ -204,7 +306,11 @@ impl Daemon {
         };
 
         let log = match &cfg.log_dir {
-            Some(dir) => Some(LogWriter::start(&cfg, dir)?),
+            Some(dir) => Some(LogWriter::start_with(
+                &cfg,
+                dir,
+                self.opener.take().unwrap_or_else(crate::log::file_opener),
+            )?),
             None => None,
         };
         let log_shared = log.as_ref().map(|l| l.shared());
@@ -233,19 +339,24 @@ impl Daemon {
             next_id: AtomicU64::new(0),
             summary: RunSummary::default(),
             live_clients: Vec::with_capacity(max_ports),
+            service: &service,
         };
 
+        // Requests taken in but not yet served, and when each client was served last.
+        let pending_cap = max_ports * 4;
+        let mut pending: Vec<Active> = Vec::with_capacity(pending_cap);
+        let mut fair = FairQueue::with_capacity(2 * max_ports);
+        let stop_requested = || {
+            self.stop.requested()
+                || iceoryx2_bb_posix::signal::SignalHandler::termination_requested()
+        };
         let maintenance_every = Duration::from_millis(100);
         let mut last_maintenance = Instant::now();
         let mut idle_spins: u32 = 0;
         let result = loop {
-            let mut handled = false;
-            loop {
+            while pending.len() < pending_cap {
                 match server.receive() {
-                    Ok(Some(active)) => {
-                        core.handle(active);
-                        handled = true;
-                    }
+                    Ok(Some(active)) => pending.push(active),
                     Ok(None) => break,
                     Err(e) => {
                         eprintln!("fopd: receive failed: {e:?}");
@@ -253,33 +364,49 @@ impl Daemon {
                     }
                 }
             }
-            if handled {
+            if let Some(i) = fair.next(&pending) {
+                let active = pending.remove(i);
+                fair.served(active.origin().value());
+                core.handle(active);
                 idle_spins = 0;
-                continue;
-            }
-            idle_spins = idle_spins.wrapping_add(1);
-            if idle_spins.is_multiple_of(256) || cfg.mode == ServerMode::Event {
-                if self.stop.requested()
-                    || iceoryx2_bb_posix::signal::SignalHandler::termination_requested()
-                {
+                if stop_requested() {
                     break Ok(());
                 }
                 if last_maintenance.elapsed() >= maintenance_every {
                     last_maintenance = Instant::now();
-                    core.reap_dead_clients(&service);
+                    core.reap_dead_clients();
+                }
+                continue;
+            }
+            idle_spins = idle_spins.wrapping_add(1);
+            if idle_spins.is_multiple_of(256) || cfg.mode == ServerMode::Event {
+                if stop_requested() {
+                    break Ok(());
+                }
+                if last_maintenance.elapsed() >= maintenance_every {
+                    last_maintenance = Instant::now();
+                    core.reap_dead_clients();
                 }
             }
             match &listener {
                 Some(l) => {
-                    // Sleep until a client notifies, at most 50 ms (to see stop requests).
-                    if let Err(e) = l.timed_wait(|_| {}, Duration::from_millis(50)) {
-                        eprintln!("fopd: wait failed: {e:?}");
-                        std::thread::sleep(Duration::from_millis(1));
+                    // Sleep until a client notifies, at most 50 ms (to see stop requests). A
+                    // signal interrupts the wait; the loop then sees the stop request.
+                    match l.timed_wait(|_| {}, Duration::from_millis(50)) {
+                        Ok(_) => {}
+                        Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
+                        Err(e) => {
+                            eprintln!("fopd: wait failed: {e:?}");
+                            std::thread::sleep(Duration::from_millis(1));
+                        }
                     }
                 }
                 None => core::hint::spin_loop(),
             }
         };
+        // Queued requests are dropped unanswered (their clients time out or see the daemon
+        // gone); they were never handled, so they are not logged either.
+        drop(pending);
         drop(listener);
         drop(server);
         self.stop.stop();
@@ -287,11 +414,19 @@ impl Daemon {
         let mut summary = std::mem::take(&mut core.summary);
         drop(core);
         if let Some(log) = log {
-            summary.log = Some(log.finish()?);
+            summary.log = Some(log.finish());
         }
         result.map(|()| summary)
     }
 }
+
+type RpcFactory = iceoryx2::service::port_factory::request_response::PortFactory<
+    ipc::Service,
+    Request,
+    (),
+    Response,
+    (),
+>;
 
 struct Core<'a> {
     cfg: Config,
@@ -301,9 +436,62 @@ struct Core<'a> {
     next_id: AtomicU64,
     summary: RunSummary,
     live_clients: Vec<u128>,
+    service: &'a RpcFactory,
 }
 
 type Active = iceoryx2::active_request::ActiveRequest<ipc::Service, Request, (), Response, ()>;
+
+/// Chooses which pending request to serve next: the oldest one of the client served least
+/// recently (clients never served count as least recent).
+struct FairQueue {
+    tick: u64,
+    /// (client port id, tick when last served); at most `cap`, the stalest entry is evicted.
+    last: Vec<(u128, u64)>,
+    cap: usize,
+}
+
+impl FairQueue {
+    fn with_capacity(cap: usize) -> FairQueue {
+        FairQueue {
+            tick: 0,
+            last: Vec::with_capacity(cap),
+            cap,
+        }
+    }
+
+    fn last_served(&self, client: u128) -> u64 {
+        self.last
+            .iter()
+            .find(|(c, _)| *c == client)
+            .map_or(0, |&(_, t)| t)
+    }
+
+    /// Index into `pending` of the request to serve next.
+    fn next(&self, pending: &[Active]) -> Option<usize> {
+        let mut best: Option<(usize, u64)> = None;
+        for (i, a) in pending.iter().enumerate() {
+            let t = self.last_served(a.origin().value());
+            if best.is_none_or(|(_, bt)| t < bt) {
+                best = Some((i, t));
+            }
+        }
+        best.map(|(i, _)| i)
+    }
+
+    fn served(&mut self, client: u128) {
+        self.tick += 1;
+        if let Some(e) = self.last.iter_mut().find(|(c, _)| *c == client) {
+            e.1 = self.tick;
+            return;
+        }
+        if self.last.len() >= self.cap
+            && let Some(stalest) = (0..self.last.len()).min_by_key(|&i| self.last[i].1)
+        {
+            self.last.swap_remove(stalest);
+        }
+        self.last.push((client, self.tick));
+    }
+}
 
 fn unix_ns() -> u64 {
     std::time::SystemTime::now()
@@ -376,6 +564,13 @@ impl Core<'_> {
 
     /// Fills `out`; returns the slot to notify, if any.
     fn respond(&mut self, req: &Request, client: u128, out: &mut Response) -> Option<usize> {
+        if !matches!(req.kind, kind::REGISTER | kind::SOLVE | kind::UNREGISTER) {
+            set_error(out, Code::BadKind, "kind: unknown request kind");
+            return None;
+        }
+        if !check_common(req, out) {
+            return None;
+        }
         match req.kind {
             kind::REGISTER => self.register(req, client, out),
             kind::SOLVE => {
@@ -392,13 +587,9 @@ impl Core<'_> {
                 fill_solution(out, sol, ns);
                 Some(i)
             }
-            kind::UNREGISTER => {
+            _ => {
                 let i = self.lookup(req.session, client, out)?;
                 self.free(i);
-                None
-            }
-            _ => {
-                set_error(out, Code::BadKind, "unknown request kind");
                 None
             }
         }
@@ -449,18 +640,26 @@ impl Core<'_> {
             out.code = Code::TooManyContacts as u32;
             return None;
         }
-        let Some(objective) = msg::objective_from_code(req.objective) else {
-            out.code = Code::Invalid as u32;
-            out.error_field = msg::field_code(fop::Field::Setting);
-            msg::write_message(&mut out.message, "objective: unknown objective code");
+        if !check_register(req, contacts, self.cfg.newton_step_cap, out) {
             return None;
+        }
+        let Some(objective) = msg::objective_from_code(req.objective) else {
+            unreachable!("check_register accepts only known objectives")
         };
         // One session per client port: a re-register replaces the old grasp.
-        let slot = self
-            .slots
-            .iter()
-            .position(|s| s.owner == Some(client))
-            .or_else(|| self.slots.iter().position(|s| s.owner.is_none()));
+        let find = |slots: &[Slot]| {
+            slots
+                .iter()
+                .position(|s| s.owner == Some(client))
+                .or_else(|| slots.iter().position(|s| s.owner.is_none()))
+        };
+        let mut slot = find(&self.slots);
+        if slot.is_none() {
+            // A client that closed cleanly is gone from the service already: free its slot
+            // now rather than at the next periodic reap.
+            self.reap_dead_clients();
+            slot = find(&self.slots);
+        }
         let Some(i) = slot else {
             set_error(out, Code::ServerFull, "all client slots are taken");
             return None;
@@ -519,22 +718,13 @@ impl Core<'_> {
     }
 
     /// Frees slots whose client port no longer exists (client exited or was cleaned up).
-    fn reap_dead_clients(
-        &mut self,
-        service: &iceoryx2::service::port_factory::request_response::PortFactory<
-            ipc::Service,
-            Request,
-            (),
-            Response,
-            (),
-        >,
-    ) {
+    fn reap_dead_clients(&mut self) {
         if self.slots.iter().all(|s| s.owner.is_none()) {
             return;
         }
         self.live_clients.clear();
         let live = &mut self.live_clients;
-        service.dynamic_config().list_clients(|d| {
+        self.service.dynamic_config().list_clients(|d| {
             if live.len() < live.capacity() {
                 live.push(d.client_id.value());
             }
@@ -553,6 +743,120 @@ impl Core<'_> {
             }
         }
     }
+}
+
+/// Writes an `invalid` error naming `field` (an `error_field` code) and `contact`.
+fn invalid(out: &mut Response, field: u32, contact: Option<usize>, args: core::fmt::Arguments) {
+    out.code = Code::Invalid as u32;
+    out.error_field = field;
+    out.error_contact = contact.map_or(-1, |c| c as i32);
+    let _ = MessageWriter::new(&mut out.message).write_fmt(args);
+}
+
+/// Checks the fields every request kind carries: flag bits and the pose.
+fn check_common(req: &Request, out: &mut Response) -> bool {
+    let unknown = req.flags & !msg::REQUEST_FLAGS;
+    if unknown != 0 {
+        invalid(
+            out,
+            msg::FIELD_FLAGS,
+            None,
+            format_args!("flags: unknown bits {unknown:#x} (known: 0x1 notify, 0x2 pose)"),
+        );
+        return false;
+    }
+    if req.flags & msg::FLAG_POSE != 0 {
+        let p = &req.pose;
+        let qn = (p[3] * p[3] + p[4] * p[4] + p[5] * p[5] + p[6] * p[6]).sqrt();
+        if !(p.iter().all(|v| v.is_finite()) && qn > 1e-9 && qn.is_finite()) {
+            invalid(
+                out,
+                msg::FIELD_POSE,
+                None,
+                format_args!("pose: must be finite with a non-zero quaternion"),
+            );
+            return false;
+        }
+    }
+    true
+}
+
+/// Checks the register-only fields that `fop::Solver::new` does not see: enum codes, flag
+/// bits, the step budget against the daemon's cap, the scene object size.
+fn check_register(
+    req: &Request,
+    contacts: &[msg::ContactMsg],
+    cap: u32,
+    out: &mut Response,
+) -> bool {
+    let setting = msg::field_code(fop::Field::Setting);
+    if msg::objective_from_code(req.objective).is_none() {
+        invalid(
+            out,
+            setting,
+            None,
+            format_args!(
+                "objective: unknown code {} (0 max_force, 1 sum_force, 2 sum_squares, 3 max_normal)",
+                req.objective
+            ),
+        );
+        return false;
+    }
+    if req.warm_start > 1 {
+        invalid(
+            out,
+            setting,
+            None,
+            format_args!("warm_start: must be 0 or 1, got {}", req.warm_start),
+        );
+        return false;
+    }
+    if req.max_newton_steps > cap {
+        invalid(
+            out,
+            setting,
+            None,
+            format_args!(
+                "max_newton_steps: {} exceeds the daemon's cap {cap}",
+                req.max_newton_steps
+            ),
+        );
+        return false;
+    }
+    if !req.object_size.iter().all(|v| v.is_finite() && *v >= 0.0) {
+        invalid(
+            out,
+            msg::FIELD_OBJECT_SIZE,
+            None,
+            format_args!("object_size: must be finite and non-negative"),
+        );
+        return false;
+    }
+    for (i, c) in contacts.iter().enumerate() {
+        if !matches!(c.model, msg::MODEL_POINT | msg::MODEL_SOFT) {
+            invalid(
+                out,
+                msg::FIELD_MODEL,
+                Some(i),
+                format_args!(
+                    "contacts[{i}].model: unknown model {} (0 point, 1 soft)",
+                    c.model
+                ),
+            );
+            return false;
+        }
+        let unknown = c.flags & !msg::CONTACT_FLAGS;
+        if unknown != 0 {
+            invalid(
+                out,
+                msg::FIELD_FLAGS,
+                Some(i),
+                format_args!("contacts[{i}].flags: unknown bits {unknown:#x} (known: 0x7)"),
+            );
+            return false;
+        }
+    }
+    true
 }
 
 fn fill_setup_error(out: &mut Response, e: &fop::SetupError) {

@@ -99,11 +99,13 @@ fn files_rotate_by_size_and_each_replays_alone() {
         ..Config::default()
     });
     let n = 600;
-    let c = stream(&d.service, n);
+    let mut c = stream(&d.service, n);
+    c.unregister().unwrap();
     drop(c);
     let log = d.finish().log.unwrap();
     assert_eq!(log.dropped, 0);
-    assert_eq!(log.records, n as u64 + 1);
+    // register + n solves + unregister
+    assert_eq!(log.records, n as u64 + 2);
     assert!(log.files.len() >= 2, "{:?}", log.files);
     let mut total = 0;
     for (i, f) in log.files.iter().enumerate() {
@@ -121,7 +123,7 @@ fn files_rotate_by_size_and_each_replays_alone() {
         assert_eq!(alone.unreplayable, 0, "file {i}");
         assert_eq!(alone.mismatches, 0, "file {i}: {:?}", alone.mismatch_list);
     }
-    assert_eq!(total, n + 1, "every record in exactly one file");
+    assert_eq!(total, n + 2, "every record in exactly one file");
     let all = replay_files(&log.files, &ReplayOptions::default()).unwrap();
     assert_eq!(all.compared, n as u64 + 1);
     assert_eq!(all.mismatches, 0);
@@ -156,10 +158,10 @@ fn replay_reports_value_and_status_differences() {
     let (service, dir) = unique("replay");
     let d = TestDaemon::start(&service.replace('/', "-"), ServerMode::Event);
     let n = 300;
-    drop(stream(&d.service, n));
+    stream(&d.service, n).unregister().unwrap();
     let log = d.finish().log.unwrap();
     let clean = replay_files(&log.files, &ReplayOptions::default()).unwrap();
-    assert_eq!(clean.requests, n as u64 + 1);
+    assert_eq!(clean.requests, n as u64 + 2);
     assert_eq!(clean.compared, n as u64 + 1);
     assert_eq!(clean.mismatches, 0);
     assert_eq!(clean.newton_steps_replayed.n, n + 1);

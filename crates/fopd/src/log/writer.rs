@@ -1,0 +1,753 @@
+//! The MCAP writer thread, and what it does when the disk fails.
+//!
+//! ## Failures
+//!
+//! A write error (a full disk, an I/O error) never stops the daemon and is never silent:
+//! - the first error of an outage is printed at once on stderr with the file path and the OS
+//!   error;
+//! - the failed file is abandoned as it is (it stays readable up to its last flushed chunk;
+//!   a file that got no record is removed);
+//! - every record that is not known to be in the file is counted as dropped: the records
+//!   written since the last successful flush, and every record that arrives while no file
+//!   works;
+//! - every `flush_ms` the writer tries a new file (repeating the live registrations, as after
+//!   a rotation) and says on stderr when logging works again;
+//! - [`LogSummary`] (and so the daemon's final summary and exit status) says how many
+//!   records were lost and why.
+//!
+//! `records` counts records in chunks whose flush succeeded. A file cut by a write error can
+//! hold a few records more than counted (the chunk in flight may have reached the disk), but
+//! never fewer.
+
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::{Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use crossbeam_queue::ArrayQueue;
+use serde::{Deserialize, Serialize};
+
+use super::foxglove;
+use super::record::{LogRequest, Record, log_request, log_response};
+use super::schema::{STATS_SCHEMA, request_schema, response_schema};
+use super::{LogError, TOPIC_REQUEST, TOPIC_RESPONSE, TOPIC_SCENE, TOPIC_STATS, TOPIC_TF};
+use crate::config::Config;
+use crate::msg::{self, Code, ContactMsg, kind};
+
+/// Where the writer's bytes go: a file, or in tests a sink that fails like a full disk.
+pub trait LogSink: Write + Seek + Send {}
+impl<T: Write + Seek + Send> LogSink for T {}
+
+/// Opens the sink for a new log file at the given path.
+pub type Opener = Arc<dyn Fn(&Path) -> std::io::Result<Box<dyn LogSink>> + Send + Sync>;
+
+/// Uncompressed bytes per MCAP chunk (the reader refuses chunks above
+/// [`super::read::MAX_CHUNK_BYTES`]).
+pub const CHUNK_BYTES: u64 = 1024 * 1024;
+
+/// The default opener: creates the file, takes an exclusive `flock` on it while it is being
+/// written (so `fop replay` can tell a file in progress from one cut off by a crash), and
+/// buffers writes.
+pub fn file_opener() -> Opener {
+    Arc::new(|path: &Path| {
+        let file = File::create(path)?;
+        lock_exclusive(&file);
+        Ok(Box::new(FileSink {
+            file,
+            buf: Vec::with_capacity(FILE_BUF),
+        }) as Box<dyn LogSink>)
+    })
+}
+
+fn lock_exclusive(file: &File) {
+    use std::os::fd::AsRawFd;
+    // SAFETY: flock on a file descriptor we own; failure (a file system without locks) only
+    // means `fop replay` cannot tell that the file is still being written.
+    unsafe {
+        libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB);
+    }
+}
+
+const FILE_BUF: usize = 1 << 20;
+
+/// A buffered file that, unlike `BufWriter`, never writes on drop and discards its buffer on
+/// the first error: a failed file is left exactly as the OS took it.
+struct FileSink {
+    file: File,
+    buf: Vec<u8>,
+}
+
+impl FileSink {
+    fn flush_buf(&mut self) -> std::io::Result<()> {
+        let r = self.file.write_all(&self.buf);
+        self.buf.clear();
+        r
+    }
+}
+
+impl Write for FileSink {
+    fn write(&mut self, data: &[u8]) -> std::io::Result<usize> {
+        if self.buf.len() + data.len() > FILE_BUF {
+            self.flush_buf()?;
+        }
+        if data.len() >= FILE_BUF {
+            self.file.write_all(data)?;
+        } else {
+            self.buf.extend_from_slice(data);
+        }
+        Ok(data.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.flush_buf()?;
+        self.file.flush()
+    }
+}
+
+impl Seek for FileSink {
+    fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
+        self.flush_buf()?;
+        self.file.seek(pos)
+    }
+}
+
+/// Refuses every operation after the first error, so that nothing (not even the MCAP
+/// writer's `Drop`) writes into a file after it failed; counts the bytes accepted.
+struct Guarded {
+    inner: Box<dyn LogSink>,
+    failed: bool,
+    bytes: Arc<AtomicU64>,
+}
+
+impl Guarded {
+    fn check<T>(&mut self, r: std::io::Result<T>) -> std::io::Result<T> {
+        if r.is_err() {
+            self.failed = true;
+        }
+        r
+    }
+
+    fn refuse(&self) -> std::io::Result<()> {
+        if self.failed {
+            return Err(std::io::Error::other(
+                "log file abandoned after an earlier write error",
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl Write for Guarded {
+    fn write(&mut self, data: &[u8]) -> std::io::Result<usize> {
+        self.refuse()?;
+        let r = self.inner.write(data);
+        let n = self.check(r)?;
+        self.bytes.fetch_add(n as u64, Ordering::Relaxed);
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.refuse()?;
+        let r = self.inner.flush();
+        self.check(r)
+    }
+}
+
+impl Seek for Guarded {
+    fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
+        self.refuse()?;
+        let r = self.inner.seek(pos);
+        self.check(r)
+    }
+}
+
+/// State shared between the server thread (producer) and the writer thread (consumer).
+pub struct LogShared {
+    queue: ArrayQueue<Record>,
+    pushed: AtomicU64,
+    dropped: AtomicU64,
+    stop: AtomicBool,
+}
+
+impl LogShared {
+    /// Queues a record without blocking; counts it as dropped if the queue is full.
+    pub fn push(&self, record: Record) {
+        if self.queue.push(record).is_err() {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+        } else {
+            self.pushed.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// Records dropped so far because the queue was full.
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+}
+
+/// What the writer did.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct LogSummary {
+    /// Files written, in order (files that failed before holding a record are removed and
+    /// not listed).
+    pub files: Vec<PathBuf>,
+    /// Records written (each is one request message and one response message) in chunks
+    /// whose flush succeeded.
+    pub records: u64,
+    /// Records lost: `dropped_queue_full + dropped_write_error` (zero in a healthy run).
+    pub dropped: u64,
+    /// Records dropped because the queue to the writer was full.
+    pub dropped_queue_full: u64,
+    /// Records lost to write errors (not known to be in any file).
+    pub dropped_write_error: u64,
+    /// Failed writes and failed attempts to open a new file.
+    pub write_failures: u64,
+    /// The first write error (file path and OS error), if any.
+    pub first_error: Option<String>,
+}
+
+/// Handle of the writer thread.
+pub struct LogWriter {
+    shared: Arc<LogShared>,
+    thread: Option<JoinHandle<LogSummary>>,
+}
+
+impl LogWriter {
+    /// Creates the log directory and the first file, and starts the writer thread.
+    pub fn start(cfg: &Config, dir: &Path) -> Result<LogWriter, LogError> {
+        Self::start_with(cfg, dir, file_opener())
+    }
+
+    /// Like [`start`](Self::start), opening files with `opener`.
+    pub fn start_with(cfg: &Config, dir: &Path, opener: Opener) -> Result<LogWriter, LogError> {
+        std::fs::create_dir_all(dir).map_err(|source| LogError::Io {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+        let shared = Arc::new(LogShared {
+            queue: ArrayQueue::new(cfg.queue_capacity),
+            pushed: AtomicU64::new(0),
+            dropped: AtomicU64::new(0),
+            stop: AtomicBool::new(false),
+        });
+        let stem = format!(
+            "fopd-{}-{}",
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs()),
+            std::process::id()
+        );
+        let mut state = WriterState {
+            cfg: cfg.clone(),
+            dir: dir.to_path_buf(),
+            stem,
+            shared: shared.clone(),
+            opener,
+            file: None,
+            file_index: 0,
+            files: Vec::new(),
+            records: 0,
+            dropped_write: 0,
+            write_failures: 0,
+            first_error: None,
+            failing: false,
+            retry_at: Instant::now(),
+            sessions: HashMap::new(),
+        };
+        // The first file must open (a missing or read-only directory is a setup error);
+        // write errors after that are counted, not fatal.
+        state.file = Some(state.create_file()?);
+        let writer_cpu = cfg.writer_cpu;
+        let thread = std::thread::Builder::new()
+            .name("fopd-mcap".into())
+            .spawn(move || {
+                if let Some(cpu) = writer_cpu {
+                    let _ = crate::config::pin_current_thread(cpu);
+                }
+                state.run()
+            })
+            .map_err(|source| LogError::Io {
+                path: dir.to_path_buf(),
+                source,
+            })?;
+        Ok(LogWriter {
+            shared,
+            thread: Some(thread),
+        })
+    }
+
+    /// The producer side.
+    pub fn shared(&self) -> Arc<LogShared> {
+        self.shared.clone()
+    }
+
+    /// Records dropped so far because the queue was full.
+    pub fn dropped(&self) -> u64 {
+        self.shared.dropped()
+    }
+
+    /// Drains the queue, finishes the file and joins the thread.
+    pub fn finish(mut self) -> LogSummary {
+        self.shared.stop.store(true, Ordering::Release);
+        match self.thread.take().map(|t| t.join()) {
+            Some(Ok(s)) => s,
+            _ => LogSummary {
+                first_error: Some("the log writer thread panicked".to_string()),
+                ..LogSummary::default()
+            },
+        }
+    }
+}
+
+impl Drop for LogWriter {
+    fn drop(&mut self) {
+        self.shared.stop.store(true, Ordering::Release);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+struct McapFile {
+    writer: mcap::Writer<Guarded>,
+    path: PathBuf,
+    ch_request: u16,
+    ch_response: u16,
+    ch_scene: u16,
+    ch_tf: u16,
+    ch_stats: u16,
+    sequence: u32,
+    /// Records written since the last successful flush (lost if the next flush fails).
+    unflushed: u64,
+    /// Records in this file whose flush succeeded.
+    durable: u64,
+    /// Bytes accepted by the sink (the file size, for rotation).
+    bytes: Arc<AtomicU64>,
+}
+
+/// Turns an MCAP error into one that names the file (and keeps the OS error).
+fn file_error(path: &Path) -> impl FnOnce(mcap::McapError) -> LogError + '_ {
+    move |e| match e {
+        mcap::McapError::Io(source) => LogError::Io {
+            path: path.to_path_buf(),
+            source,
+        },
+        other => LogError::Io {
+            path: path.to_path_buf(),
+            source: std::io::Error::other(other.to_string()),
+        },
+    }
+}
+
+impl McapFile {
+    fn create(path: PathBuf, opener: &Opener) -> Result<McapFile, LogError> {
+        let sink = opener(&path).map_err(|source| LogError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        let e = file_error(&path);
+        let bytes = Arc::new(AtomicU64::new(0));
+        let r = (|| {
+            let mut writer = mcap::WriteOptions::new()
+                .compression(Some(mcap::Compression::Lz4))
+                .chunk_size(Some(CHUNK_BYTES))
+                .profile("")
+                .create(Guarded {
+                    inner: sink,
+                    failed: false,
+                    bytes: bytes.clone(),
+                })?;
+            let none = BTreeMap::new();
+            let s_req =
+                writer.add_schema("fopd.Request", "jsonschema", request_schema().as_bytes())?;
+            let s_resp =
+                writer.add_schema("fopd.Response", "jsonschema", response_schema().as_bytes())?;
+            let scene = foxglove::scene_schema();
+            let s_scene = writer.add_schema(&scene.name, &scene.encoding, &scene.data)?;
+            let tf = foxglove::transform_schema();
+            let s_tf = writer.add_schema(&tf.name, &tf.encoding, &tf.data)?;
+            let s_stats = writer.add_schema("fopd.Stats", "jsonschema", STATS_SCHEMA.as_bytes())?;
+            let ch_request = writer.add_channel(s_req, TOPIC_REQUEST, "json", &none)?;
+            let ch_response = writer.add_channel(s_resp, TOPIC_RESPONSE, "json", &none)?;
+            let ch_scene =
+                writer.add_channel(s_scene, TOPIC_SCENE, &scene.message_encoding, &none)?;
+            let ch_tf = writer.add_channel(s_tf, TOPIC_TF, &tf.message_encoding, &none)?;
+            let ch_stats = writer.add_channel(s_stats, TOPIC_STATS, "json", &none)?;
+            Ok(McapFile {
+                writer,
+                path: path.clone(),
+                ch_request,
+                ch_response,
+                ch_scene,
+                ch_tf,
+                ch_stats,
+                sequence: 0,
+                unflushed: 0,
+                durable: 0,
+                bytes: bytes.clone(),
+            })
+        })();
+        r.map_err(e)
+    }
+
+    fn write(&mut self, channel: u16, t_ns: u64, data: &[u8]) -> Result<(), LogError> {
+        self.sequence = self.sequence.wrapping_add(1);
+        let r = self.writer.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: channel,
+                sequence: self.sequence,
+                log_time: t_ns,
+                publish_time: t_ns,
+            },
+            data,
+        );
+        r.map_err(file_error(&self.path))
+    }
+
+    /// Finishes the chunk and hands everything to the OS.
+    fn flush(&mut self) -> Result<(), LogError> {
+        let r = self.writer.flush();
+        r.map_err(file_error(&self.path))?;
+        self.durable += self.unflushed;
+        self.unflushed = 0;
+        Ok(())
+    }
+
+    fn size(&self) -> u64 {
+        self.bytes.load(Ordering::Relaxed)
+    }
+}
+
+struct Session {
+    register: LogRequest,
+    contacts: Vec<ContactMsg>,
+    object_size: [f64; 3],
+    pose: [f64; 7],
+    last_scene_ns: u64,
+}
+
+struct WriterState {
+    cfg: Config,
+    dir: PathBuf,
+    stem: String,
+    shared: Arc<LogShared>,
+    opener: Opener,
+    file: Option<McapFile>,
+    file_index: u32,
+    files: Vec<PathBuf>,
+    records: u64,
+    dropped_write: u64,
+    write_failures: u64,
+    first_error: Option<String>,
+    /// True from a write error until a new file works.
+    failing: bool,
+    retry_at: Instant,
+    sessions: HashMap<u64, Session>,
+}
+
+fn now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+impl WriterState {
+    /// Opens the next file and repeats the live registrations in it.
+    fn create_file(&mut self) -> Result<McapFile, LogError> {
+        let path = self
+            .dir
+            .join(format!("{}-{:03}.mcap", self.stem, self.file_index));
+        self.file_index += 1;
+        let mut f = match McapFile::create(path.clone(), &self.opener) {
+            Ok(f) => f,
+            Err(e) => {
+                let _ = std::fs::remove_file(&path);
+                return Err(e);
+            }
+        };
+        let t = now_ns();
+        for s in self.sessions.values() {
+            let mut r = s.register.clone();
+            r.carried_over = true;
+            let data = serde_json::to_vec(&r).expect("log request serializes");
+            if let Err(e) = f.write(f.ch_request, t, &data) {
+                drop(f);
+                let _ = std::fs::remove_file(&path);
+                return Err(e);
+            }
+        }
+        self.files.push(path);
+        Ok(f)
+    }
+
+    fn dropped_queue_full(&self) -> u64 {
+        self.shared.dropped()
+    }
+
+    fn write_stats(&mut self) -> Result<(), LogError> {
+        let t = now_ns();
+        let q = self.dropped_queue_full();
+        let data = serde_json::json!({
+            "t_ns": t, "records": self.records, "dropped": q + self.dropped_write,
+            "dropped_queue_full": q, "dropped_write_error": self.dropped_write,
+            "file_index": self.file_index - 1
+        })
+        .to_string();
+        let f = self.file.as_mut().expect("file open");
+        f.write(f.ch_stats, t, data.as_bytes())
+    }
+
+    /// Abandons the current file after `err`: counts what it did not make durable, reports
+    /// the first error of an outage, removes the file if it holds no record.
+    fn fail(&mut self, err: &LogError) {
+        self.write_failures += 1;
+        if let Some(f) = self.file.take() {
+            self.records -= f.unflushed;
+            self.dropped_write += f.unflushed;
+            if f.durable == 0 {
+                let path = f.path.clone();
+                drop(f);
+                let _ = std::fs::remove_file(&path);
+                self.files.retain(|p| *p != path);
+            }
+        }
+        if !self.failing {
+            self.failing = true;
+            eprintln!(
+                "fopd: log write failed: {err}; serving goes on, log records are dropped and counted until a new file works (retry every {} ms)",
+                self.cfg.flush_ms
+            );
+        }
+        self.first_error.get_or_insert_with(|| err.to_string());
+        self.retry_at = Instant::now() + Duration::from_millis(self.cfg.flush_ms);
+    }
+
+    /// After a failure: tries a new file once `retry_at` has passed.
+    fn retry(&mut self) {
+        if self.file.is_some() || Instant::now() < self.retry_at {
+            return;
+        }
+        // A new file must take its header and the carried-over registrations before it counts
+        // as working; one that fails here held no record and is removed.
+        let r = self.create_file().and_then(|mut f| match f.flush() {
+            Ok(()) => Ok(f),
+            Err(e) => {
+                drop(f);
+                if let Some(p) = self.files.pop() {
+                    let _ = std::fs::remove_file(p);
+                }
+                Err(e)
+            }
+        });
+        match r {
+            Ok(f) => {
+                eprintln!(
+                    "fopd: logging again, to {} ({} records lost so far)",
+                    f.path.display(),
+                    self.dropped_write + self.dropped_queue_full()
+                );
+                self.failing = false;
+                self.file = Some(f);
+            }
+            Err(e) => {
+                self.write_failures += 1;
+                self.first_error.get_or_insert_with(|| e.to_string());
+                self.retry_at = Instant::now() + Duration::from_millis(self.cfg.flush_ms);
+            }
+        }
+    }
+
+    fn finish_file(&mut self) -> Result<(), LogError> {
+        self.write_stats()?;
+        let Some(f) = self.file.as_mut() else {
+            return Ok(());
+        };
+        let mut meta = BTreeMap::new();
+        meta.insert("records".to_string(), self.records.to_string());
+        let q = self.shared.dropped();
+        meta.insert("dropped".to_string(), (q + self.dropped_write).to_string());
+        let path = f.path.clone();
+        f.writer
+            .write_metadata(&mcap::records::Metadata {
+                name: "fopd".to_string(),
+                metadata: meta,
+            })
+            .map_err(file_error(&path))?;
+        f.writer.finish().map_err(file_error(&path))?;
+        f.durable += f.unflushed;
+        f.unflushed = 0;
+        self.file = None;
+        Ok(())
+    }
+
+    /// Keeps the per-session state (registrations for carried-over copies, contacts and pose
+    /// for the scene) whether or not the record can be written.
+    fn track(&mut self, rec: &Record, req: &LogRequest) {
+        let ok = rec.response.code() == Some(Code::Ok);
+        match rec.request.kind {
+            kind::REGISTER if ok => {
+                // The carried-over copy must name the session the daemon assigned.
+                let mut register = req.clone();
+                register.session = rec.response.session;
+                let pose = self
+                    .sessions
+                    .get(&rec.response.session)
+                    .map_or(msg::IDENTITY_POSE, |s| s.pose);
+                self.sessions.insert(
+                    rec.response.session,
+                    Session {
+                        register,
+                        contacts: rec.request.contact_slice().unwrap_or(&[]).to_vec(),
+                        object_size: rec.request.object_size,
+                        pose,
+                        last_scene_ns: 0,
+                    },
+                );
+            }
+            kind::UNREGISTER => {
+                self.sessions.remove(&rec.request.session);
+            }
+            _ => {}
+        }
+        if ok
+            && rec.request.flags & msg::FLAG_POSE != 0
+            && let Some(s) = self.sessions.get_mut(&rec.response.session)
+        {
+            s.pose = foxglove::normalised(rec.request.pose);
+        }
+    }
+
+    fn write_record(&mut self, rec: &Record) {
+        let req = log_request(rec, &self.cfg);
+        self.track(rec, &req);
+        if self.file.is_none() {
+            self.dropped_write += 1;
+            return;
+        }
+        match self.try_write(rec, &req) {
+            Ok(()) => {
+                self.records += 1;
+                if let Some(f) = self.file.as_mut() {
+                    f.unflushed += 1;
+                }
+            }
+            Err(e) => {
+                self.dropped_write += 1;
+                self.fail(&e);
+            }
+        }
+    }
+
+    fn try_write(&mut self, rec: &Record, req: &LogRequest) -> Result<(), LogError> {
+        let resp = log_response(rec);
+        let f = self.file.as_mut().expect("file open");
+        f.write(
+            f.ch_request,
+            rec.t_ns,
+            &serde_json::to_vec(req).expect("serializes"),
+        )?;
+        f.write(
+            f.ch_response,
+            rec.t_ns + rec.handle_ns,
+            &serde_json::to_vec(&resp).expect("serializes"),
+        )?;
+        let ok = rec.response.code() == Some(Code::Ok);
+        if ok
+            && rec.request.kind != kind::UNREGISTER
+            && let Some(s) = self.sessions.get_mut(&rec.response.session)
+        {
+            let period = self.cfg.scene_period_ms * 1_000_000;
+            if s.last_scene_ns == 0 || rec.t_ns >= s.last_scene_ns + period {
+                s.last_scene_ns = rec.t_ns;
+                let session = rec.response.session;
+                let tf = foxglove::transform(session, rec.t_ns, s.pose);
+                f.write(f.ch_tf, rec.t_ns, &tf)?;
+                let scene = foxglove::scene(
+                    session,
+                    rec.t_ns,
+                    &s.contacts,
+                    rec.response.force_slice(),
+                    s.object_size,
+                );
+                f.write(f.ch_scene, rec.t_ns, &scene)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn periodic(&mut self) {
+        if self.file.is_none() {
+            self.retry();
+            return;
+        }
+        let r = self.write_stats().and_then(|()| {
+            let f = self.file.as_mut().expect("file open");
+            f.flush()
+        });
+        if let Err(e) = r {
+            self.fail(&e);
+            return;
+        }
+        let f = self.file.as_ref().expect("file open");
+        if f.size() >= self.cfg.max_file_bytes {
+            if let Err(e) = self.finish_file() {
+                self.fail(&e);
+                return;
+            }
+            match self.create_file() {
+                Ok(f) => self.file = Some(f),
+                Err(e) => self.fail(&e),
+            }
+        }
+    }
+
+    fn run(&mut self) -> LogSummary {
+        let flush_every = Duration::from_millis(self.cfg.flush_ms);
+        let mut last_flush = Instant::now();
+        loop {
+            let stopping = self.shared.stop.load(Ordering::Acquire);
+            let mut n = 0;
+            while let Some(rec) = self.shared.queue.pop() {
+                self.write_record(&rec);
+                n += 1;
+                if n >= 4096 {
+                    break;
+                }
+            }
+            if last_flush.elapsed() >= flush_every {
+                last_flush = Instant::now();
+                self.periodic();
+            }
+            if n == 0 {
+                if stopping {
+                    break;
+                }
+                std::thread::sleep(Duration::from_micros(500));
+            }
+        }
+        if self.file.is_none() {
+            // One last try, so that a disk that recovered gets the final statistics.
+            self.retry_at = Instant::now();
+            self.retry();
+        }
+        if self.file.is_some()
+            && let Err(e) = self.finish_file()
+        {
+            self.fail(&e);
+        }
+        let q = self.dropped_queue_full();
+        LogSummary {
+            files: std::mem::take(&mut self.files),
+            records: self.records,
+            dropped: q + self.dropped_write,
+            dropped_queue_full: q,
+            dropped_write_error: self.dropped_write,
+            write_failures: self.write_failures,
+            first_error: self.first_error.take(),
+        }
+    }
+}
