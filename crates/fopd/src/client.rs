@@ -273,6 +273,13 @@ impl Client {
         Ok(&self.last)
     }
 
+    /// Forgets the session without unregistering, so that dropping the client only closes
+    /// its port (for tests of the daemon's handling of clients that vanish).
+    #[doc(hidden)]
+    pub fn forget_session_for_tests(&mut self) {
+        self.register = None;
+    }
+
     /// Registers a raw request as is (for tests of the daemon's input checks).
     pub fn register_raw(&mut self, req: Box<Request>) -> Result<&Response, ClientError> {
         self.register = Some(req);

@@ -9,6 +9,10 @@
 //! cargo build --release -p fopd
 //! target/release/fopd-bench --clients 8 --rate-hz 1000 --seconds 60 --mode busy --wait event
 //! ```
+//!
+//! `fopd-bench --worst-case` instead measures, in this process, the most work one request
+//! can cause in a default daemon: cold solves of 32-contact grasps at rel_tol 1e-10 with the
+//! full step cap (200), reporting Newton steps, time per solve and time per step.
 
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
@@ -49,6 +53,79 @@ struct Args {
     /// Per-request timeout (ms); a request not answered in time counts as lost.
     #[arg(long, default_value_t = 100)]
     timeout_ms: u64,
+    /// Measure the worst-case bounded solve instead (no daemon).
+    #[arg(long)]
+    worst_case: bool,
+}
+
+/// The costliest solves a default daemon accepts: 32 contacts, the full step cap, the
+/// tightest tolerances, cold starts, every objective, friction from generous to almost none,
+/// wrenches from gravity to 1000× gravity with and without torque.
+fn worst_case() {
+    let cap = fopd::config::DEFAULT_NEWTON_STEP_CAP;
+    let base = fopd::demo::wide_grasp(fopd::MAX_CONTACTS);
+    // The tightest tolerances a register may ask for (abs_tol only has to be positive).
+    let settings = fop::Settings {
+        rel_tol: 1e-10,
+        abs_tol: f64::MIN_POSITIVE,
+        max_newton_steps: cap,
+        warm_start: false,
+        ..fop::Settings::default()
+    };
+    let (mut worst_ns, mut worst_step_ns, mut most_steps) = (0.0f64, 0.0f64, 0u32);
+    println!(
+        "M = {}, rel_tol 1e-10, step cap {cap}, cold solves (20 each; median and max)",
+        base.contacts.len()
+    );
+    let mut cases = Vec::new();
+    for objective in fop::Objective::ALL {
+        for mu in [0.5, 0.05, 0.005] {
+            for scale in [1.0, 1000.0] {
+                for torque in [0.0, 2.0] {
+                    cases.push((objective, mu, scale, torque));
+                }
+            }
+        }
+    }
+    for (objective, mu, scale, torque) in cases {
+        let mut p = base.clone();
+        p.objective = objective;
+        for c in &mut p.contacts {
+            c.mu = mu;
+        }
+        for k in 0..3 {
+            p.wrench[k] *= scale;
+        }
+        p.wrench[3] += torque * scale * 0.05;
+        let mut s = fop::Solver::new(&p, settings).expect("valid grasp");
+        let mut times = Vec::new();
+        let (mut steps, mut status) = (0, fop::Status::Unsolved);
+        for _ in 0..20 {
+            let t = Instant::now();
+            let sol = s.solve_cold();
+            times.push(t.elapsed().as_secs_f64() * 1e9);
+            steps = sol.steps.total();
+            status = sol.status;
+        }
+        let ns = times.iter().cloned().fold(0.0, f64::max);
+        let med = Percentiles::of(&mut times).p50;
+        worst_ns = worst_ns.max(med);
+        worst_step_ns = worst_step_ns.max(med / f64::from(steps.max(1)));
+        most_steps = most_steps.max(steps);
+        println!(
+            "  {:<12} mu {mu:<6} wrench x{scale:<5} torque {torque:<4} {:<22} {steps:>4} steps  median {:>8.1} us  max {:>8.1} us",
+            objective.name(),
+            status.name(),
+            med / 1e3,
+            ns / 1e3
+        );
+    }
+    println!(
+        "slowest median solve {:.1} us; most steps {most_steps}; slowest median step {:.2} us, so a solve at the cap of {cap} steps costs about {:.0} us",
+        worst_ns / 1e3,
+        worst_step_ns / 1e3,
+        worst_step_ns * f64::from(cap) / 1e3
+    );
 }
 
 struct ClientResult {
@@ -148,6 +225,10 @@ fn us(p: &Percentiles) -> String {
 fn main() -> Result<(), String> {
     iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
     let args = Args::parse();
+    if args.worst_case {
+        worst_case();
+        return Ok(());
+    }
     let wait = match args.wait.as_str() {
         "spin" => WaitMode::Spin,
         "yield" => WaitMode::Yield,

@@ -258,9 +258,13 @@ impl LogWriter {
             retry_at: Instant::now(),
             sessions: HashMap::new(),
         };
-        // The first file must open (a missing or read-only directory is a setup error);
-        // write errors after that are counted, not fatal.
-        state.file = Some(state.create_file()?);
+        // The first file must open (a read-only directory is a setup error); a write error,
+        // even into the first file, is counted and retried like any later one.
+        match state.create_file() {
+            Ok(f) => state.file = Some(f),
+            Err((true, e)) => return Err(e),
+            Err((false, e)) => state.fail(&e),
+        }
         let writer_cpu = cfg.writer_cpu;
         let thread = std::thread::Builder::new()
             .name("fopd-mcap".into())
@@ -344,10 +348,17 @@ fn file_error(path: &Path) -> impl FnOnce(mcap::McapError) -> LogError + '_ {
 }
 
 impl McapFile {
-    fn create(path: PathBuf, opener: &Opener) -> Result<McapFile, LogError> {
-        let sink = opener(&path).map_err(|source| LogError::Io {
-            path: path.clone(),
-            source,
+    /// Opens and starts a file; the flag of an error is true if the file could not even be
+    /// opened (as opposed to a failed write).
+    fn create(path: PathBuf, opener: &Opener) -> Result<McapFile, (bool, LogError)> {
+        let sink = opener(&path).map_err(|source| {
+            (
+                true,
+                LogError::Io {
+                    path: path.clone(),
+                    source,
+                },
+            )
         })?;
         let e = file_error(&path);
         let bytes = Arc::new(AtomicU64::new(0));
@@ -391,7 +402,7 @@ impl McapFile {
                 bytes: bytes.clone(),
             })
         })();
-        r.map_err(e)
+        r.map_err(|err| (false, e(err)))
     }
 
     fn write(&mut self, channel: u16, t_ns: u64, data: &[u8]) -> Result<(), LogError> {
@@ -456,8 +467,9 @@ fn now_ns() -> u64 {
 }
 
 impl WriterState {
-    /// Opens the next file and repeats the live registrations in it.
-    fn create_file(&mut self) -> Result<McapFile, LogError> {
+    /// Opens the next file and repeats the live registrations in it. The flag of an error
+    /// is true if the file could not be opened at all.
+    fn create_file(&mut self) -> Result<McapFile, (bool, LogError)> {
         let path = self
             .dir
             .join(format!("{}-{:03}.mcap", self.stem, self.file_index));
@@ -477,7 +489,7 @@ impl WriterState {
             if let Err(e) = f.write(f.ch_request, t, &data) {
                 drop(f);
                 let _ = std::fs::remove_file(&path);
-                return Err(e);
+                return Err((false, e));
             }
         }
         self.files.push(path);
@@ -533,16 +545,19 @@ impl WriterState {
         }
         // A new file must take its header and the carried-over registrations before it counts
         // as working; one that fails here held no record and is removed.
-        let r = self.create_file().and_then(|mut f| match f.flush() {
-            Ok(()) => Ok(f),
-            Err(e) => {
-                drop(f);
-                if let Some(p) = self.files.pop() {
-                    let _ = std::fs::remove_file(p);
+        let r = self
+            .create_file()
+            .map_err(|(_, e)| e)
+            .and_then(|mut f| match f.flush() {
+                Ok(()) => Ok(f),
+                Err(e) => {
+                    drop(f);
+                    if let Some(p) = self.files.pop() {
+                        let _ = std::fs::remove_file(p);
+                    }
+                    Err(e)
                 }
-                Err(e)
-            }
-        });
+            });
         match r {
             Ok(f) => {
                 eprintln!(
@@ -700,7 +715,7 @@ impl WriterState {
             }
             match self.create_file() {
                 Ok(f) => self.file = Some(f),
-                Err(e) => self.fail(&e),
+                Err((_, e)) => self.fail(&e),
             }
         }
     }

@@ -123,6 +123,8 @@ pub struct DaemonProcess {
     pub child: Option<std::process::Child>,
     pub service: String,
     pub dir: PathBuf,
+    /// Every stderr line so far, with the time it was read.
+    pub stderr: std::sync::Arc<std::sync::Mutex<Vec<(std::time::Instant, String)>>>,
 }
 
 impl DaemonProcess {
@@ -138,6 +140,8 @@ impl DaemonProcess {
             .expect("spawn fopd");
         let stderr = child.stderr.take().unwrap();
         let (tx, rx) = mpsc::channel();
+        let lines = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let sink = lines.clone();
         std::thread::spawn(move || {
             for line in std::io::BufReader::new(stderr)
                 .lines()
@@ -147,6 +151,7 @@ impl DaemonProcess {
                     let _ = tx.send(());
                 }
                 eprintln!("[fopd] {line}");
+                sink.lock().unwrap().push((std::time::Instant::now(), line));
             }
         });
         rx.recv_timeout(Duration::from_secs(30))
@@ -155,7 +160,18 @@ impl DaemonProcess {
             child: Some(child),
             service: service.to_string(),
             dir: dir.to_path_buf(),
+            stderr: lines,
         }
+    }
+
+    /// The stderr lines read so far.
+    pub fn stderr_lines(&self) -> Vec<String> {
+        self.stderr
+            .lock()
+            .unwrap()
+            .iter()
+            .map(|(_, l)| l.clone())
+            .collect()
     }
 
     pub fn pid(&self) -> i32 {
