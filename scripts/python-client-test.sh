@@ -50,8 +50,8 @@ for MODE in event busy; do
         exit 1
     fi
     PID=""
-    # 1 register + 50 solves + 1 rejected register.
-    if ! grep -q '"requests":52' "$WORK/summary-$MODE.json"; then
+    # 1 register + 50 solves + 1 rejected register + 1 unregister (close).
+    if ! grep -q '"requests":53' "$WORK/summary-$MODE.json"; then
         echo "unexpected daemon summary: $(cat "$WORK/summary-$MODE.json")" >&2
         exit 1
     fi

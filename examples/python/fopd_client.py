@@ -274,6 +274,27 @@ class FopdClient:
             return r
         raise FopdError("session lost twice")
 
+    def close(self):
+        """Releases the session at once (the daemon frees the slot of a vanished client
+        port too, but an explicit unregister is immediate and logged)."""
+        if self.session == 0:
+            return
+        req = Request()
+        req.kind = KIND_UNREGISTER
+        req.session = self.session
+        req.pose[6] = 1.0
+        self.register_request = None
+        self.session = 0
+        r = self._result(self._call(req))
+        if r["code"] != "ok":
+            raise FopdError(f"unregister rejected ({r['code']}): {r['message']}")
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
     def _reregister(self):
         r = self._result(self._call(self.register_request))
         if r["code"] != "ok":
@@ -327,7 +348,9 @@ def main() -> int:
     for k in range(args.count):
         s = k * 0.05
         w = (0.3 * math.sin(s), 0.2 * math.cos(s), -4.905, 0.0, 0.0, 0.002 * math.sin(s))
-        r = client.solve(w)
+        # Every other solve also sends the object's pose (for the daemon's Foxglove scene).
+        pose = (0.1 * math.sin(s), 0.0, 0.2, 0.0, 0.0, math.sin(s / 2), math.cos(s / 2))
+        r = client.solve(w, pose=pose if k % 2 else None)
         if not args.check:
             continue
         if r["status"] != "optimal":
@@ -363,6 +386,7 @@ def main() -> int:
                 failures.append(f"garbage rejection does not name the field: {e}")
             else:
                 print(f"garbage request rejected as expected: {e}")
+    client.close()
     for f in failures:
         print("FAIL:", f, file=sys.stderr)
     return 1 if failures else 0

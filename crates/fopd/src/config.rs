@@ -274,6 +274,43 @@ mod tests {
     }
 
     #[test]
+    fn the_sample_config_shows_every_default() {
+        let text = include_str!("../fopd.sample.toml");
+        let c: Config = toml::from_str(text).unwrap();
+        assert_eq!(c, Config::default());
+        // Every key is in the sample (the optional CPU pins as comments).
+        let all = toml::to_string(&Config {
+            server_cpu: Some(0),
+            writer_cpu: Some(0),
+            ..Config::default()
+        })
+        .unwrap();
+        for line in all.lines() {
+            let key = line.split(" = ").next().unwrap();
+            assert!(
+                text.lines()
+                    .any(|l| l.trim_start_matches("# ").starts_with(&format!("{key} = "))),
+                "key {key} missing from fopd.sample.toml"
+            );
+        }
+    }
+
+    #[test]
+    fn the_step_budget_is_capped() {
+        let c = Config {
+            max_newton_steps: 300,
+            ..Config::default()
+        };
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("max_newton_steps"), "{e}");
+        let c = Config {
+            newton_step_cap: 0,
+            ..Config::default()
+        };
+        assert!(c.validate().is_err());
+    }
+
+    #[test]
     fn out_of_range_values_name_the_key() {
         let c = Config {
             max_contacts: 33,

@@ -372,3 +372,40 @@ fn a_log_being_written_is_in_progress_not_cut_off() {
     assert_eq!(done.file_states[0].state, FileState::Complete);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `fopd run --help` shows the default of every option that has one.
+#[test]
+fn run_help_shows_every_default() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_fopd"))
+        .args(["run", "--help"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let help = String::from_utf8_lossy(&out.stdout);
+    let mut options = 0;
+    for line in help.lines() {
+        let l = line.trim_start();
+        if !l.starts_with("--") {
+            continue;
+        }
+        let name = l.split([' ', '<']).next().unwrap();
+        if matches!(name, "--no-log" | "--help") {
+            continue;
+        }
+        options += 1;
+        // The description (on the same or the next line) ends with the default.
+        let rest: String = help
+            .lines()
+            .skip_while(|x| !x.trim_start().starts_with(name))
+            .take(2)
+            .collect();
+        assert!(
+            rest.contains("[default: "),
+            "{name} shows no default: {rest}"
+        );
+    }
+    assert!(options >= 15, "{help}");
+    let c = fopd::Config::default();
+    assert!(help.contains(&format!("[default: {}]", c.newton_step_cap)));
+    assert!(help.contains(&format!("[default: {}]", c.max_file_bytes)));
+}
