@@ -3,11 +3,14 @@
 //! Controllers register a grasp once over iceoryx2 request-response (shared memory, zero
 //! copy) and then stream wrenches; the daemon keeps one warm-started `fop::Solver` per client
 //! and answers with forces, the certified bound, Newton steps and solve time. Every request
-//! and response is logged to MCAP (JSON + JSON Schema, Foxglove-readable) by a writer thread
-//! fed through a lock-free queue; `fop replay` re-solves a log with the current library.
+//! and response is logged to MCAP (JSON + JSON Schema, with a Foxglove scene) by a writer
+//! thread fed through a lock-free queue; `fop replay` checks a log and re-solves it with the
+//! current library. The work of one request is bounded (a Newton step cap), one daemon owns a
+//! service name, and log write failures are reported and counted (see [`server`], [`log`]).
 //!
 //! Modules: [`msg`] (wire types and byte layout), [`config`], [`server`] (the daemon),
-//! [`client`] (the Rust client library), [`log`] (MCAP writer), [`replay`], [`demo`].
+//! [`client`] (the Rust client library), [`log`] (MCAP writer, record types, schemas,
+//! Foxglove scene, checked reading), [`replay`], [`demo`].
 
 pub mod client;
 pub mod config;

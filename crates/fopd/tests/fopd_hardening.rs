@@ -37,8 +37,18 @@ fn client(service: &str, timeout: Duration) -> Client {
 /// SIGTERM must stop the daemon within 100 ms plus one bounded solve.
 #[test]
 fn greedy_client_cannot_stall_others_and_sigterm_is_honoured() {
-    let (service, dir) = unique("greedy");
-    let mut d = DaemonProcess::spawn(&service, &dir, &["--mode", "event"]);
+    greedy_client_against("event");
+}
+
+/// The same against a busy-polling daemon (which checks for signals while spinning).
+#[test]
+fn greedy_client_cannot_stall_a_busy_daemon_either() {
+    greedy_client_against("busy");
+}
+
+fn greedy_client_against(mode: &str) {
+    let (service, dir) = unique(&format!("greedy-{mode}"));
+    let mut d = DaemonProcess::spawn(&service, &dir, &["--mode", mode]);
 
     let mut g = client(&service, Duration::from_secs(5));
     let wide = fopd::demo::wide_grasp(32);
@@ -123,7 +133,7 @@ fn greedy_client_cannot_stall_others_and_sigterm_is_honoured() {
     let fifty = start.elapsed();
     let greedy_during = greedy_solves.load(Ordering::Relaxed);
     eprintln!(
-        "50 solves beside 3 greedy clients: {:.1} ms; greedy solves so far {greedy_during}, slowest {:.2} ms, most steps {}",
+        "{mode} mode: 50 solves beside 3 greedy clients: {:.1} ms; greedy solves so far {greedy_during}, slowest {:.2} ms, most steps {}",
         fifty.as_secs_f64() * 1e3,
         max_solve_ns.load(Ordering::Relaxed) as f64 / 1e6,
         max_steps.load(Ordering::Relaxed)
@@ -148,7 +158,7 @@ fn greedy_client_cannot_stall_others_and_sigterm_is_honoured() {
     }
     let bounded = Duration::from_nanos(max_solve_ns.load(Ordering::Relaxed));
     eprintln!(
-        "SIGTERM to exit under greedy load: {:.1} ms (one bounded solve: {:.2} ms)",
+        "{mode} mode: SIGTERM to exit under greedy load: {:.1} ms (one bounded solve: {:.2} ms)",
         latency.as_secs_f64() * 1e3,
         bounded.as_secs_f64() * 1e3
     );

@@ -71,12 +71,14 @@ fn round_trip(mode: ServerMode, wait: WaitMode, name: &str) {
     let cold = fresh.solve_cold().value;
     assert!((value - cold).abs() <= 2e-3 * cold);
 
+    client.unregister().unwrap();
     drop(client);
     let summary = d.finish();
-    assert_eq!(summary.requests, n as u64 + 2);
+    // register, n solves, the non-blocking solve, unregister
+    assert_eq!(summary.requests, n as u64 + 3);
     let log = summary.log.unwrap();
     assert_eq!(log.dropped, 0);
-    assert_eq!(log.records, n as u64 + 2);
+    assert_eq!(log.records, n as u64 + 3);
 
     // Read the MCAP file back.
     let files = mcap_files(log.files[0].parent().unwrap());
@@ -85,8 +87,8 @@ fn round_trip(mode: ServerMode, wait: WaitMode, name: &str) {
     assert!(complete);
     let (resps, _) = read_topic(&files[0], TOPIC_RESPONSE).unwrap();
     let (scenes, _) = read_topic(&files[0], TOPIC_SCENE).unwrap();
-    assert_eq!(reqs.len(), n + 2);
-    assert_eq!(resps.len(), n + 2);
+    assert_eq!(reqs.len(), n + 3);
+    assert_eq!(resps.len(), n + 3);
     assert!(!scenes.is_empty());
     let reqs: Vec<LogRequest> = reqs
         .iter()
@@ -100,7 +102,8 @@ fn round_trip(mode: ServerMode, wait: WaitMode, name: &str) {
     let g = reqs[0].grasp.as_ref().unwrap();
     assert_eq!(g.contacts.len(), 3);
     assert_eq!(g.contacts[1].to_contact(), problem.contacts[1]);
-    for (q, r) in reqs.iter().zip(&resps) {
+    assert_eq!(reqs[n + 2].kind, "unregister");
+    for (q, r) in reqs[..n + 2].iter().zip(&resps) {
         assert_eq!(q.id, r.id);
         assert_eq!(r.code, "ok");
         assert_eq!(r.status, "optimal");
@@ -110,8 +113,9 @@ fn round_trip(mode: ServerMode, wait: WaitMode, name: &str) {
         assert_eq!(q.kind, "solve");
         assert_eq!(q.wrench.map(|x| x.0), wrench_at(k));
     }
-    let scene: serde_json::Value = serde_json::from_slice(&scenes[0]).unwrap();
-    assert_eq!(scene["entities"][0]["arrows"].as_array().unwrap().len(), 3);
+    use foxglove::Decode;
+    let scene = foxglove::messages::SceneUpdate::decode(&scenes[0][..]).unwrap();
+    assert_eq!(scene.entities[0].arrows.len(), 3);
     let _ = std::fs::remove_dir_all(d_dir(&log.files[0]));
 }
 

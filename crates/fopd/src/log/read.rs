@@ -3,8 +3,8 @@
 //! The reader walks the records of the file itself (the layout is in the MCAP
 //! specification) so that it knows the byte offset of every problem, and checks everything
 //! the fopd writer puts in: the magic at both ends, every record length against the bytes
-//! that are there, every chunk's CRC over its decompressed records (and the LZ4 frame's own
-//! checksum), the data section CRC and the summary section CRC. No length read from the file
+//! that are there, every chunk's CRC over its decompressed records (and the LZ4 or zstd
+//! frame's own checks), the data section CRC and the summary section CRC. No length read from the file
 //! decides an allocation: records are slices of the file as read, and a chunk is
 //! decompressed into a buffer that grows with the bytes actually produced, up to
 //! [`MAX_CHUNK_BYTES`].
@@ -187,7 +187,21 @@ impl Walker<'_> {
                 owned = out;
                 &owned
             }
-            other => return Err(bad(format!("chunk compression {other:?} is not lz4"))),
+            "zstd" => {
+                let mut out = Vec::new();
+                let dec = zstd::stream::read::Decoder::with_buffer(records)
+                    .map_err(|e| bad(format!("chunk zstd frame: {e}")))?;
+                dec.take(size + 1)
+                    .read_to_end(&mut out)
+                    .map_err(|e| bad(format!("chunk zstd data: {e}")))?;
+                owned = out;
+                &owned
+            }
+            other => {
+                return Err(bad(format!(
+                    "chunk compression {other:?} is not lz4, zstd or none"
+                )));
+            }
         };
         if data.len() as u64 != size {
             return Err(bad(format!(

@@ -637,6 +637,14 @@ impl WriterState {
     }
 
     fn write_record(&mut self, rec: &Record) {
+        if self.file.is_none() && !self.failing {
+            // After a rotation the next file is opened by the first record that needs it,
+            // so that no file holds nothing but statistics.
+            match self.create_file() {
+                Ok(f) => self.file = Some(f),
+                Err((_, e)) => self.fail(&e),
+            }
+        }
         let req = log_request(rec, &self.cfg);
         self.track(rec, &req);
         if self.file.is_none() {
@@ -696,7 +704,9 @@ impl WriterState {
 
     fn periodic(&mut self) {
         if self.file.is_none() {
-            self.retry();
+            if self.failing {
+                self.retry();
+            }
             return;
         }
         let r = self.write_stats().and_then(|()| {
@@ -708,15 +718,10 @@ impl WriterState {
             return;
         }
         let f = self.file.as_ref().expect("file open");
-        if f.size() >= self.cfg.max_file_bytes {
-            if let Err(e) = self.finish_file() {
-                self.fail(&e);
-                return;
-            }
-            match self.create_file() {
-                Ok(f) => self.file = Some(f),
-                Err((_, e)) => self.fail(&e),
-            }
+        if f.size() >= self.cfg.max_file_bytes
+            && let Err(e) = self.finish_file()
+        {
+            self.fail(&e);
         }
     }
 
@@ -744,7 +749,7 @@ impl WriterState {
                 std::thread::sleep(Duration::from_micros(500));
             }
         }
-        if self.file.is_none() {
+        if self.file.is_none() && self.failing {
             // One last try, so that a disk that recovered gets the final statistics.
             self.retry_at = Instant::now();
             self.retry();
