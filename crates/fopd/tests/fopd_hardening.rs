@@ -419,3 +419,42 @@ fn run_help_shows_every_default() {
     assert!(help.contains(&format!("[default: {}]", c.newton_step_cap)));
     assert!(help.contains(&format!("[default: {}]", c.max_file_bytes)));
 }
+
+/// Issue 13 failure 6: an idle event-mode daemon (asleep in its iceoryx2 wait) stops on
+/// SIGTERM at once and without a spurious `wait failed: InterruptSignal`; SIGINT likewise.
+#[test]
+fn an_idle_event_daemon_stops_quietly_on_sigterm_and_sigint() {
+    for sig in [libc::SIGTERM, libc::SIGINT] {
+        let (service, dir) = unique("quiet");
+        let mut d = DaemonProcess::spawn(&service, &dir, &["--mode", "event"]);
+        std::thread::sleep(Duration::from_millis(300));
+        let child = d.child.take().unwrap();
+        let t0 = Instant::now();
+        // SAFETY: kill(2) on our own child.
+        unsafe {
+            libc::kill(child.id() as i32, sig);
+        }
+        let out = child.wait_with_output().unwrap();
+        let latency = t0.elapsed();
+        assert!(out.status.success(), "signal {sig}: {:?}", out.status);
+        // Idle, the server wakes from its wait at the signal; 100 ms is the issue's bound
+        // (with no solve in progress), doubled for process exit on a shared 2-core VM.
+        assert!(
+            latency < Duration::from_millis(200),
+            "signal {sig}: {latency:?}"
+        );
+        eprintln!("idle event daemon, signal {sig}: exit after {latency:?}");
+        // Let the stderr reader see the last lines.
+        std::thread::sleep(Duration::from_millis(100));
+        let lines = d.stderr_lines();
+        assert!(
+            lines.iter().any(|l| l.contains("stopped after")),
+            "{lines:?}"
+        );
+        assert!(
+            !lines.iter().any(|l| l.contains("wait failed")),
+            "spurious wait error: {lines:?}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
