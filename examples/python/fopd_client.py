@@ -25,7 +25,7 @@ MAX_CONTACTS = 32
 MESSAGE_LEN = 92
 
 KIND_REGISTER, KIND_SOLVE, KIND_UNREGISTER = 1, 2, 3
-FLAG_NOTIFY = 1
+FLAG_NOTIFY, FLAG_POSE = 1, 2
 CONTACT_HAS_TANGENT, CONTACT_HAS_MAX_NORMAL, CONTACT_HAS_MIN_NORMAL = 1, 2, 4
 CODES = {0: "ok", 1: "invalid", 2: "unknown_session", 3: "too_many_contacts",
          4: "server_full", 5: "bad_kind"}
@@ -71,7 +71,7 @@ class ForceVec(ctypes.Structure):
 
 
 class Request(ctypes.Structure):
-    """``fopd::Request`` (3720 bytes)."""
+    """``fopd::Request`` (3800 bytes)."""
 
     _fields_ = [
         ("kind", ctypes.c_uint32),
@@ -88,6 +88,8 @@ class Request(ctypes.Structure):
         ("lower_target", ctypes.c_double),
         ("warm_start", ctypes.c_uint32),
         ("reserved2", ctypes.c_uint32),
+        ("pose", ctypes.c_double * 7),
+        ("object_size", Vec3),
         ("contacts", ContactVec),
     ]
 
@@ -127,8 +129,9 @@ class Response(ctypes.Structure):
 
 # The layout contract with the Rust side (crates/fopd/src/msg.rs).
 assert ctypes.sizeof(ContactMsg) == 112
-assert ctypes.sizeof(Request) == 3720 and ctypes.alignment(Request) == 8
-assert Request.contacts.offset == 128
+assert ctypes.sizeof(Request) == 3800 and ctypes.alignment(Request) == 8
+assert Request.pose.offset == 128 and Request.object_size.offset == 184
+assert Request.contacts.offset == 208
 assert ctypes.sizeof(Response) == 1768 and ctypes.alignment(Response) == 8
 assert Response.message.offset == 132 and Response.forces.offset == 224
 
@@ -221,6 +224,7 @@ class FopdClient:
         req.upper_target = math.nan
         req.lower_target = math.nan
         req.warm_start = 1
+        req.pose[6] = 1.0
         for i, c in enumerate(contacts):
             m = req.contacts.data[i]
             m.position = Vec3(*c["position"])
@@ -246,13 +250,21 @@ class FopdClient:
         self.server_event_mode = r["server_mode"] == "event"
         return r
 
-    def solve(self, wrench):
-        """Solves the registered grasp for a wrench (re-registers if the daemon restarted)."""
+    def solve(self, wrench, pose=None):
+        """Solves the registered grasp for a wrench (re-registers if the daemon restarted).
+
+        ``pose`` (x, y, z, qx, qy, qz, qw), the object's pose in the world, is optional; the
+        daemon only uses it to draw the Foxglove scene.
+        """
         for _ in range(2):
             req = Request()
             req.kind = KIND_SOLVE
             req.session = self.session
             req.wrench = Vec6(*wrench)
+            req.pose[6] = 1.0
+            if pose is not None:
+                req.flags = FLAG_POSE
+                req.pose = (ctypes.c_double * 7)(*pose)
             r = self._result(self._call(req))
             if r["code"] == "unknown_session" and self.register_request is not None:
                 self._reregister()
@@ -261,6 +273,27 @@ class FopdClient:
                 raise FopdError(f"rejected ({r['code']}): {r['message']}")
             return r
         raise FopdError("session lost twice")
+
+    def close(self):
+        """Releases the session at once (the daemon frees the slot of a vanished client
+        port too, but an explicit unregister is immediate and logged)."""
+        if self.session == 0:
+            return
+        req = Request()
+        req.kind = KIND_UNREGISTER
+        req.session = self.session
+        req.pose[6] = 1.0
+        self.register_request = None
+        self.session = 0
+        r = self._result(self._call(req))
+        if r["code"] != "ok":
+            raise FopdError(f"unregister rejected ({r['code']}): {r['message']}")
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
 
     def _reregister(self):
         r = self._result(self._call(self.register_request))
@@ -315,7 +348,9 @@ def main() -> int:
     for k in range(args.count):
         s = k * 0.05
         w = (0.3 * math.sin(s), 0.2 * math.cos(s), -4.905, 0.0, 0.0, 0.002 * math.sin(s))
-        r = client.solve(w)
+        # Every other solve also sends the object's pose (for the daemon's Foxglove scene).
+        pose = (0.1 * math.sin(s), 0.0, 0.2, 0.0, 0.0, math.sin(s / 2), math.cos(s / 2))
+        r = client.solve(w, pose=pose if k % 2 else None)
         if not args.check:
             continue
         if r["status"] != "optimal":
@@ -351,6 +386,7 @@ def main() -> int:
                 failures.append(f"garbage rejection does not name the field: {e}")
             else:
                 print(f"garbage request rejected as expected: {e}")
+    client.close()
     for f in failures:
         print("FAIL:", f, file=sys.stderr)
     return 1 if failures else 0
