@@ -4,6 +4,7 @@
 pub mod clarabel_ref;
 pub mod corpus;
 pub mod random_grasp;
+pub mod stress;
 
 /// The value after command-line flag `name` (`--fops 100`), or `default` when the flag is
 /// absent or its value does not parse; for the measurement examples.

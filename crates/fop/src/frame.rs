@@ -73,6 +73,24 @@ pub(crate) fn contact_matrix<const D: usize>(
     a
 }
 
+/// The contact matrix about `c` with torque rows divided by `l`: [R; [p − c]×R / L] and, for
+/// soft contacts, (0; n̂/L). Equal to the pre-transform of T applied to [`contact_matrix`],
+/// without its cancellation.
+pub(crate) fn centred_contact_matrix<const D: usize>(
+    r: &Matrix3<f64>,
+    p: &Vector3<f64>,
+    c: &Vector3<f64>,
+    l: f64,
+) -> SMatrix<f64, 6, D> {
+    let mut a = contact_matrix::<D>(r, &(p - c));
+    for i in 3..6 {
+        for j in 0..D {
+            a[(i, j)] /= l;
+        }
+    }
+    a
+}
+
 /// The internal coordinates of one grasp geometry.
 #[derive(Clone, Debug)]
 pub(crate) struct Frame {
@@ -89,15 +107,24 @@ pub(crate) struct Frame {
 }
 
 impl Frame {
-    /// Builds T from the contacts' centroid `c`, RMS distance from it `l2_mean` (squared) and
-    /// the user-frame Gram matrix Σ A_i A_iᵀ.
-    pub fn new(c: &Vector3<f64>, l2_mean: f64, gram_user: &Matrix6<f64>) -> Self {
+    /// The grasp's length scale L from the contacts' centroid `c` and their mean squared
+    /// distance from it `l2_mean` (1 when the contacts coincide).
+    pub fn length_scale(c: &Vector3<f64>, l2_mean: f64) -> f64 {
         let scale = 1.0 + c.norm();
-        let l = if l2_mean.sqrt() > 1e-12 * scale {
+        if l2_mean.sqrt() > 1e-12 * scale {
             l2_mean.sqrt()
         } else {
             1.0
-        };
+        }
+    }
+
+    /// Builds T from the contacts' centroid `c`, the length scale `l` and the Gram matrix
+    /// Σ Ã_i Ã_iᵀ of the contact matrices taken about c with torque rows divided by L
+    /// ([`centred_contact_matrix`]). (Forming the Gram about the global origin first and
+    /// transforming it afterwards would cancel: a null direction's eigenvalue, exactly zero,
+    /// then comes out at 1e-14 of the largest for contacts 5 cm from the origin and 5 mm
+    /// apart, and the grasp is taken for full rank.)
+    pub fn new(c: &Vector3<f64>, l: f64, gram: &Matrix6<f64>) -> Self {
         // Shift torque origin to c, then divide torque rows by L.
         let mut pre = Matrix6::<f64>::identity();
         let sc = skew(c);
@@ -107,7 +134,6 @@ impl Frame {
             }
             pre[(i + 3, i + 3)] = 1.0 / l;
         }
-        let gram = pre * gram_user * pre.transpose();
         let gram = (gram + gram.transpose()) * 0.5;
         let eig = SymmetricEigen::new(gram);
         let mut order = [0usize, 1, 2, 3, 4, 5];

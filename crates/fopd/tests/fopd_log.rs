@@ -93,13 +93,22 @@ fn files_rotate_by_size_and_each_replays_alone() {
         service,
         mode: ServerMode::Event,
         log_dir: Some(dir.clone()),
-        max_file_bytes: 32 * 1024,
+        max_file_bytes: 16 * 1024,
         flush_ms: 5,
         scene_period_ms: 0,
         ..Config::default()
     });
     let n = 600;
-    let mut c = stream(&d.service, n);
+    // Rotation is checked at each flush, so the solves come in bursts with pauses longer
+    // than the flush period: on a loaded machine one fast burst could otherwise fit in a
+    // single flush and a single file.
+    let mut c = stream(&d.service, 0);
+    for k in 0..n {
+        c.solve(wrench(k)).unwrap();
+        if k % 50 == 49 {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
     c.unregister().unwrap();
     drop(c);
     let log = d.finish().log.unwrap();

@@ -7,6 +7,7 @@
 
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
 
+use crate::frame::centred_contact_matrix;
 use crate::model::{Bounds, ContactModel, NORMAL};
 use crate::solver::newton::BlockFactor;
 use crate::solver::primal_dual::PdContact;
@@ -109,11 +110,14 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         self.pd.push(PdContact::default());
     }
 
-    /// Σ A_i A_iᵀ in user rows.
-    pub fn gram_user(&self) -> Matrix6<f64> {
-        self.a_user
-            .iter()
-            .fold(Matrix6::zeros(), |g, a| g + a * a.transpose())
+    /// Σ Ã_i Ã_iᵀ of the contact matrices about `c` with torque rows divided by `l`.
+    pub fn gram_centred(&self, c: &Vector3<f64>, l: f64) -> Matrix6<f64> {
+        let mut g = Matrix6::zeros();
+        for i in 0..self.len() {
+            let a = centred_contact_matrix::<D>(&self.rot[i], &self.pos[i], c, l);
+            g += a * a.transpose();
+        }
+        g
     }
 
     /// Recomputes internal contact matrices and bounds for row transform `t`, null rows

@@ -177,7 +177,7 @@ impl Solver {
             point,
             soft,
             slots,
-            frame: Frame::new(&Vector3::zeros(), 0.0, &Matrix6::identity()),
+            frame: Frame::new(&Vector3::zeros(), 1.0, &Matrix6::identity()),
             w_user: Vector6::from(problem.wrench),
             w: Vector6::zeros(),
             w_null: Vector6::zeros(),
@@ -337,8 +337,9 @@ impl Solver {
             .map(|p| (p - c).norm_squared())
             .sum::<f64>()
             / n;
-        let gram = self.point.gram_user() + self.soft.gram_user();
-        self.frame = Frame::new(&c, l2, &gram);
+        let l = Frame::length_scale(&c, l2);
+        let gram = self.point.gram_centred(&c, l) + self.soft.gram_centred(&c, l);
+        self.frame = Frame::new(&c, l, &gram);
         self.rescale();
     }
 

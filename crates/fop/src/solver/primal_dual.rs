@@ -239,6 +239,10 @@ pub(crate) struct PdGlobal {
     /// The constant solve's steps of y and σ.
     pub y1: Vector6<f64>,
     pub sigma1: f64,
+    /// μ at the initial point.
+    pub mu0: f64,
+    /// Whether solves are refined (late iterations).
+    pub refine: bool,
     /// The current step.
     pub dy: Vector6<f64>,
     pub dsigma: f64,
@@ -255,6 +259,8 @@ impl PdGlobal {
             kappa: 1.0,
             y1: Vector6::zeros(),
             sigma1: 0.0,
+            mu0: 1.0,
+            refine: false,
             dy: Vector6::zeros(),
             dsigma: 0.0,
             dtau: 0.0,
@@ -290,10 +296,19 @@ struct RefineSums {
     mtdz_sigma: f64,
     /// Σ A_i dx_i.
     adx: Vector6<f64>,
+    /// ‖q1‖² + ‖p‖² of the right-hand side being replaced.
+    rhs2: f64,
 }
 
 /// Rounds of iterative refinement a solve may take.
 const REFINE_ROUNDS: usize = 3;
+/// Solves are refined once μ has fallen below this fraction of its initial value: from there
+/// on the blocks' condition numbers (≈ μ₀/μ) make unrefined steps lose the accuracy the
+/// last iterations need.
+const REFINE_FROM_MU: f64 = 1e-6;
+/// A primal point is built only when the method's own gap is within this many target gaps
+/// (or an early-exit target could be met): before that it cannot certify the tolerance.
+const CERTIFY_GAP: f64 = 4.0;
 /// Refinement stops once the residual is this small relative to the right-hand side.
 const REFINE_TOL: f64 = 1e-14;
 
@@ -308,6 +323,38 @@ enum Rhs {
     InitPrimal,
     /// Initial point, dual: (c, 0, 0) with W = I.
     InitDual,
+}
+
+/// Mᵀ(v_fric, v_obj, v_lp) for one contact with cone `cone` and linear rows `lp`: force
+/// part and σ part.
+#[inline(always)]
+fn pull_back<K: Conic, C: ContactModel<D>, const D: usize>(
+    cone: &C,
+    lp: &[LpRow; 3],
+    vf: &SVector<f64, D>,
+    vo: &SVector<f64, OBJ_N>,
+    vl: &[f64; 3],
+) -> (SVector<f64, D>, f64) {
+    let mut f = cone.pull_back_soc(vf);
+    let mut s = 0.0;
+    if K::OBJ_SOC {
+        let (of, os) = K::obj_pull_back::<D>(vo);
+        f += of;
+        s += os;
+    }
+    for r in 0..3 {
+        if lp[r].on {
+            f[NORMAL] += LP_MF[r] * vl[r];
+            s += LP_MS[r] * vl[r];
+        }
+    }
+    (f, s)
+}
+
+/// The linear rows' values of one field (`pick`), zero where a row is off.
+#[inline(always)]
+fn lp_values(lp: &[LpRow; 3], pick: impl Fn(&LpRow) -> f64) -> [f64; 3] {
+    std::array::from_fn(|r| if lp[r].on { pick(&lp[r]) } else { 0.0 })
 }
 
 /// The contact's epigraph scalar σ_i: the shared one or its own.
@@ -335,63 +382,34 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         [0.0, b.max, -b.min]
     }
 
-    /// Mᵀ(v_fric, v_obj, v_lp) for contact i: force part and σ part.
-    #[inline(always)]
-    fn pull_back<K: Conic>(
-        &self,
-        i: usize,
-        vf: &SVector<f64, D>,
-        vo: &SVector<f64, OBJ_N>,
-        vl: &[f64; 3],
-    ) -> (SVector<f64, D>, f64) {
-        let pd = &self.pd[i];
-        let mut f = self.cones[i].pull_back_soc(vf);
-        let mut s = 0.0;
-        if K::OBJ_SOC {
-            let (of, os) = K::obj_pull_back::<D>(vo);
-            f += of;
-            s += os;
-        }
-        for r in 0..3 {
-            if pd.lp[r].on {
-                f[NORMAL] += LP_MF[r] * vl[r];
-                s += LP_MS[r] * vl[r];
-            }
-        }
-        (f, s)
-    }
-
     /// Residuals r_x (blocks), r_z (cones) and the sums the global residuals need.
     fn pd_residuals<K: Conic>(&mut self, g: &PdGlobal, acc: &mut ResidualSums) {
         let tau = g.tau;
-        for i in 0..self.len() {
-            let lp_h = self.lp_h(i);
-            let cone = self.cones[i];
-            let pd = self.pd[i];
+        let n = self.len();
+        let (cones, a_all, bounds) = (&self.cones[..n], &self.a[..n], &self.bounds[..n]);
+        for (i, pd) in self.pd[..n].iter_mut().enumerate() {
+            let lp_h = [0.0, bounds[i].max, -bounds[i].min];
+            let cone = &cones[i];
             let sig = sigma_of::<K>(g.sigma, pd.xu);
-            let mut zl = [0.0; 3];
-            for (r, z) in zl.iter_mut().enumerate() {
-                *z = pd.lp[r].z;
-            }
-            let (mtz_f, mtz_s) = self.pull_back::<K>(i, &pd.fric.z, &pd.obj.z, &zl);
-            let a = &self.a[i];
-            let pdm = &mut self.pd[i];
-            pdm.fric.rz = cone.soc_coords(&pd.xf) - pd.fric.s;
-            acc.rz2 += pdm.fric.rz.norm_squared();
+            let zl = lp_values(&pd.lp, |r| r.z);
+            let (mtz_f, mtz_s) = pull_back::<K, C, D>(cone, &pd.lp, &pd.fric.z, &pd.obj.z, &zl);
+            let a = &a_all[i];
+            pd.fric.rz = cone.soc_coords(&pd.xf) - pd.fric.s;
+            acc.rz2 += pd.fric.rz.norm_squared();
             acc.sz += pd.fric.s.dot(&pd.fric.z);
             acc.degree += 1.0;
             if K::OBJ_SOC {
                 let h = K::obj_h::<D>();
-                pdm.obj.rz = K::obj_map(&pd.xf, sig) + h * tau - pd.obj.s;
-                acc.rz2 += pdm.obj.rz.norm_squared();
+                pd.obj.rz = K::obj_map(&pd.xf, sig) + h * tau - pd.obj.s;
+                acc.rz2 += pd.obj.rz.norm_squared();
                 acc.sz += pd.obj.s.dot(&pd.obj.z);
                 acc.hz += h.dot(&pd.obj.z);
                 acc.degree += 1.0;
             }
-            for r in 0..3 {
-                let row = &mut pdm.lp[r];
+            let fz = pd.xf[NORMAL];
+            for (r, row) in pd.lp.iter_mut().enumerate() {
                 if row.on {
-                    let mx = LP_MF[r] * pd.xf[NORMAL] + LP_MS[r] * sig;
+                    let mx = LP_MF[r] * fz + LP_MS[r] * sig;
                     row.rz = mx + lp_h[r] * tau - row.s;
                     acc.rz2 += row.rz * row.rz;
                     acc.sz += row.s * row.z;
@@ -399,13 +417,13 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
                     acc.degree += 1.0;
                 }
             }
-            pdm.rx = a.tr_mul(&g.y) - mtz_f;
-            acc.rx2 += pdm.rx.norm_squared();
+            pd.rx = a.tr_mul(&g.y) - mtz_f;
+            acc.rx2 += pd.rx.norm_squared();
             if K::SHARED_EPIGRAPH {
                 acc.mtz_sigma += mtz_s;
             } else {
-                pdm.rxu = tau - mtz_s;
-                acc.rx2 += pdm.rxu * pdm.rxu;
+                pd.rxu = tau - mtz_s;
+                acc.rx2 += pd.rxu * pd.rxu;
                 acc.cx_local += pd.xu;
             }
             acc.af += a * pd.xf;
@@ -503,6 +521,12 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
             pd.h = h;
             pd.hfs = hfs;
             pd.hss = hss;
+            if cfg!(feature = "trace") {
+                trace!(
+                    "      block {i}: fric w0 {:.2e} eta {:.2e} obj w0 {:.2e} eta {:.2e}",
+                    pd.fric.nt.w[0], pd.fric.nt.eta, pd.obj.nt.w[0], pd.obj.nt.eta
+                );
+            }
             let a_i = &self.a[i];
             let sc = &mut self.factor[i];
             let ok = if K::SHARED_EPIGRAPH {
@@ -557,8 +581,10 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
     /// MᵀW⁻²p summed over contacts (for a shared σ).
     fn pd_forward<K: Conic>(&mut self, sums: &mut RhsSums) -> f64 {
         let mut shared = 0.0;
-        for i in 0..self.len() {
-            let pd = self.pd[i];
+        let n = self.len();
+        let (cones, pds) = (&self.cones[..n], &self.pd[..n]);
+        for (i, sc) in self.factor[..n].iter_mut().enumerate() {
+            let pd = &pds[i];
             // W⁻² p per cone, pulled back by Mᵀ.
             let wf = pd.fric.nt.apply_inv2(&pd.fric.p);
             let wo = if K::OBJ_SOC {
@@ -566,20 +592,14 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
             } else {
                 SVector::zeros()
             };
-            let mut wl = [0.0; 3];
-            for (r, w) in wl.iter_mut().enumerate() {
-                let row = &pd.lp[r];
-                if row.on {
-                    *w = row.p / (row.w * row.w);
-                }
-            }
-            let (bf, bs) = self.pull_back::<K>(i, &wf, &wo, &wl);
+            let wl = lp_values(&pd.lp, |r| r.p / (r.w * r.w));
+            let (bf, bs) = pull_back::<K, C, D>(&cones[i], &pd.lp, &wf, &wo, &wl);
             let bf = bf + pd.q1;
             if K::SHARED_EPIGRAPH {
                 shared += bs;
             }
             let bu = bs + pd.q1u;
-            self.factor[i].forward_rhs(&bf, bu, K::SHARED_EPIGRAPH, !K::SHARED_EPIGRAPH, sums);
+            sc.forward_rhs(&bf, bu, K::SHARED_EPIGRAPH, !K::SHARED_EPIGRAPH, sums);
         }
         shared
     }
@@ -598,39 +618,45 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         acc: &mut RefineSums,
     ) -> f64 {
         let mut e2 = 0.0;
-        for i in 0..self.len() {
-            let cone = self.cones[i];
-            let sc = self.factor[i];
-            let (dx, du) = (sc.dx, sc.du);
-            let pd = self.pd[i];
-            let mut zl = [0.0; 3];
-            for (r, z) in zl.iter_mut().enumerate() {
-                *z = pd.lp[r].dz;
-            }
-            let (mtdz_f, mtdz_s) = self.pull_back::<K>(i, &pd.fric.dz, &pd.obj.dz, &zl);
-            let a = &self.a[i];
+        let n = self.len();
+        let (cones, a_all, factor) = (&self.cones[..n], &self.a[..n], &self.factor[..n]);
+        for (i, pd) in self.pd[..n].iter_mut().enumerate() {
+            let cone = &cones[i];
+            let (dx, du) = (factor[i].dx, factor[i].du);
+            let zl = lp_values(&pd.lp, |r| r.dz);
+            let (mtdz_f, mtdz_s) = pull_back::<K, C, D>(cone, &pd.lp, &pd.fric.dz, &pd.obj.dz, &zl);
+            let a = &a_all[i];
             acc.adx += a * dx;
             let dsig = sigma_of::<K>(dsigma, du);
-            let pdm = &mut self.pd[i];
+            if first {
+                acc.rhs2 += pd.q1.norm_squared()
+                    + pd.q1u * pd.q1u
+                    + pd.fric.p.norm_squared()
+                    + pd.obj.p.norm_squared()
+                    + pd.lp
+                        .iter()
+                        .filter(|r| r.on)
+                        .map(|r| r.p * r.p)
+                        .sum::<f64>();
+            }
             let e1 = pd.q1 - (a.tr_mul(dy) - mtdz_f);
             e2 += e1.norm_squared();
-            pdm.q1 = e1;
+            pd.q1 = e1;
             if K::SHARED_EPIGRAPH {
                 acc.mtdz_sigma += mtdz_s;
             } else {
-                pdm.q1u = pd.q1u + mtdz_s;
-                e2 += pdm.q1u * pdm.q1u;
+                pd.q1u += mtdz_s;
+                e2 += pd.q1u * pd.q1u;
             }
             let ef = pd.fric.p - (cone.soc_coords(&dx) + pd.fric.nt.apply2(&pd.fric.dz));
             e2 += ef.norm_squared();
-            pdm.fric.p = ef;
+            pd.fric.p = ef;
             if K::OBJ_SOC {
                 let eo = pd.obj.p - (K::obj_map(&dx, dsig) + pd.obj.nt.apply2(&pd.obj.dz));
                 e2 += eo.norm_squared();
-                pdm.obj.p = eo;
+                pd.obj.p = eo;
             }
-            for r in 0..3 {
-                let row = &mut pdm.lp[r];
+            for (r, row) in pd.lp.iter_mut().enumerate() {
                 if row.on {
                     let mdx = LP_MF[r] * dx[NORMAL] + LP_MS[r] * dsig;
                     let e = row.p - (mdx + row.w * row.w * row.dz);
@@ -639,19 +665,19 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
                 }
             }
             if first {
-                pdm.acc_dx = dx;
-                pdm.acc_du = du;
-                pdm.fric.acc_dz = pd.fric.dz;
-                pdm.obj.acc_dz = pd.obj.dz;
-                for row in pdm.lp.iter_mut() {
+                pd.acc_dx = dx;
+                pd.acc_du = du;
+                pd.fric.acc_dz = pd.fric.dz;
+                pd.obj.acc_dz = pd.obj.dz;
+                for row in pd.lp.iter_mut() {
                     row.acc_dz = row.dz;
                 }
             } else {
-                pdm.acc_dx += dx;
-                pdm.acc_du += du;
-                pdm.fric.acc_dz += pd.fric.dz;
-                pdm.obj.acc_dz += pd.obj.dz;
-                for row in pdm.lp.iter_mut() {
+                pd.acc_dx += dx;
+                pd.acc_du += du;
+                pd.fric.acc_dz += pd.fric.dz;
+                pd.obj.acc_dz += pd.obj.dz;
+                for row in pd.lp.iter_mut() {
                     row.acc_dz += row.dz;
                 }
             }
@@ -828,6 +854,21 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         (cx, hz)
     }
 
+    /// Σ ‖W dz‖² over the cones of the current solve.
+    fn pd_wdz2<K: Conic>(&self) -> f64 {
+        let mut q = 0.0;
+        for pd in &self.pd {
+            q += pd.fric.nt.apply(&pd.fric.dz).norm_squared();
+            if K::OBJ_SOC {
+                q += pd.obj.nt.apply(&pd.obj.dz).norm_squared();
+            }
+            for row in pd.lp.iter().filter(|r| r.on) {
+                q += (row.w * row.dz) * (row.w * row.dz);
+            }
+        }
+        q
+    }
+
     /// Saves the current solve as the constant solve (block steps and dz).
     fn pd_save_constant(&mut self) {
         for i in 0..self.len() {
@@ -995,6 +1036,8 @@ struct Residuals {
     rtau: f64,
     /// μ = (sᵀz + τκ)/(ν + 1).
     mu: f64,
+    /// The primal objective cᵀx/τ.
+    pobj: f64,
 }
 
 impl Solver {
@@ -1006,8 +1049,14 @@ impl Solver {
         if !self.pd_initial::<K>() {
             return Status::NumericalTrouble;
         }
+        let mut first = true;
         loop {
             let res = self.pd_residuals::<K>();
+            if first {
+                self.pd.mu0 = res.mu.max(f64::MIN_POSITIVE);
+                first = false;
+            }
+            self.pd.refine = res.mu < REFINE_FROM_MU * self.pd.mu0;
             trace!(
                 "it {} tau {:.3e} kappa {:.3e} mu {:.3e} |ry| {:.3e} rtau {:.3e} best {:.9e}",
                 self.solution.steps.primal_dual,
@@ -1018,7 +1067,7 @@ impl Solver {
                 res.rtau,
                 self.best_bound
             );
-            if let Some(status) = self.pd_certify::<K>() {
+            if let Some(status) = self.pd_certify::<K>(&res) {
                 return status;
             }
             if self.steps_used() >= self.settings.max_newton_steps {
@@ -1054,8 +1103,10 @@ impl Solver {
         self.soft.pd_save_constant();
         self.pd.sigma1 = s1;
         self.pd.y1 = y1;
-        let (cx1, bz1) = self.pd_dots::<K>(s1, &y1);
-        let den = kappa / tau - cx1 - bz1;
+        // dτ's denominator κ/τ − cᵀx₁ − bᵀy₁ − hᵀz₁ equals κ/τ + ‖W z₁‖² for an exact solve;
+        // the second form cannot cancel (the first loses everything when x/τ is huge, near
+        // the feasibility boundary).
+        let den = kappa / tau + self.point.pd_wdz2::<K>() + self.soft.pd_wdz2::<K>();
         if !(den > 0.0 && den.is_finite()) {
             return None;
         }
@@ -1144,27 +1195,34 @@ impl Solver {
             Rhs::InitDual => (1.0, Vector6::zeros()),
         };
         let (mut ds, mut dy) = self.pd_solve_once::<K>(reduced, q1s, &q2)?;
+        if !self.pd.refine {
+            return Some((ds, dy));
+        }
         let (mut acc_s, mut acc_y) = (ds, dy);
-        let mut scale2 = 0.0;
+        let mut rhs2 = 0.0;
         for round in 0..=REFINE_ROUNDS {
             let mut sums = RefineSums::default();
+            if round == 0 {
+                rhs2 = q2.norm_squared() + if K::SHARED_EPIGRAPH { q1s * q1s } else { 0.0 };
+            }
             let e2 = self.point.pd_refine::<K>(ds, &dy, round == 0, &mut sums)
                 + self.soft.pd_refine::<K>(ds, &dy, round == 0, &mut sums);
-            if round > 0 {
+            if round == 0 {
+                rhs2 += sums.rhs2;
+            } else {
                 acc_s += ds;
                 acc_y += dy;
             }
             q1s += sums.mtdz_sigma;
             q2 -= sums.adx;
             let e2 = e2 + q2.norm_squared() + if K::SHARED_EPIGRAPH { q1s * q1s } else { 0.0 };
-            if round == 0 {
-                scale2 = e2.max(f64::MIN_POSITIVE);
-            }
-            if round == REFINE_ROUNDS || !(e2.is_finite()) || e2 <= REFINE_TOL * REFINE_TOL * scale2
-            {
+            trace!(
+                "      refine {round}: residual {:.2e} relative",
+                (e2 / rhs2).sqrt()
+            );
+            if round == REFINE_ROUNDS || !e2.is_finite() || e2 <= REFINE_TOL * REFINE_TOL * rhs2 {
                 break;
             }
-            let _ = round;
             (ds, dy) = self.pd_solve_once::<K>(reduced, q1s, &q2)?;
         }
         self.point.pd_take_refined();
@@ -1230,6 +1288,7 @@ impl Solver {
             rx_sigma,
             rtau,
             mu,
+            pobj: cx / g.tau,
         }
     }
 
@@ -1246,6 +1305,7 @@ impl Solver {
             rx_sigma: 0.0,
             rtau: 0.0,
             mu: 0.0,
+            pobj: 0.0,
         };
         for (rhs, primal) in [(Rhs::InitPrimal, true), (Rhs::InitDual, false)] {
             self.point.pd_set_constant_p::<K>(rhs);
@@ -1276,7 +1336,7 @@ impl Solver {
 
     /// Certified stops at the current iterate: an infeasibility certificate from y, or a
     /// primal point (x/τ corrected) and a dual bound (y/τ) that meet the tolerance or a target.
-    fn pd_certify<K: Mode>(&mut self) -> Option<Status> {
+    fn pd_certify<K: Mode>(&mut self, res: &Residuals) -> Option<Status> {
         let g = self.pd;
         if !(g.tau > 0.0 && g.tau.is_finite()) {
             return None;
@@ -1296,6 +1356,20 @@ impl Solver {
         }
         let (bound, k) = K::bound(n, &parts);
         self.best_bound = self.best_bound.max(bound);
+        let unit = self.unit();
+        let worth_trying = res.pobj - self.best_bound
+            <= CERTIFY_GAP * self.target_gap(self.best_bound)
+            || self
+                .settings
+                .upper_target
+                .is_some_and(|u| res.pobj * unit < u)
+            || self
+                .settings
+                .lower_target
+                .is_some_and(|l| self.best_bound * unit > l);
+        if !worth_trying {
+            return None;
+        }
         let value = self.pd_primal_point::<K>(g.tau)?;
         let bound = self.best_bound.min(value);
         let status = self.stop_status(value, bound)?;

@@ -1,0 +1,104 @@
+//! Robustness run over the seeded stream of `fop_workspace::stress`: every problem solved at
+//! each tolerance, statuses tallied, every undecided solve listed.
+//! Usage: cargo run --release --example stress -- [--count 1000000] [--seed 1] [--method auto]
+//! Tolerances 1e-3 and 1e-6; all cores.
+use std::collections::BTreeMap;
+use std::sync::Mutex;
+
+use fop::{Method, Settings, Solver, Status};
+use fop_workspace::{arg, stress};
+
+fn main() {
+    let count: u64 = arg("--count", 100_000);
+    let seed: u64 = arg("--seed", 1);
+    let method = Method::from_name(&arg("--method", "auto".to_string())).expect("method");
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()) as u64;
+    let tally = Mutex::new(BTreeMap::<(String, &'static str), u64>::new());
+    let iters = Mutex::new(BTreeMap::<(String, u32), u64>::new());
+    let bad = Mutex::new(Vec::new());
+    let t0 = std::time::Instant::now();
+    std::thread::scope(|s| {
+        for t in 0..threads {
+            let (tally, iters, bad) = (&tally, &iters, &bad);
+            s.spawn(move || {
+                let mut local = BTreeMap::<(String, &'static str), u64>::new();
+                let mut local_it = BTreeMap::<(String, u32), u64>::new();
+                let mut i = t;
+                while i < count {
+                    let p = stress::problem(seed, i);
+                    for rel in [1e-3, 1e-6] {
+                        let settings = Settings {
+                            method,
+                            ..Settings::with_rel_tol(rel)
+                        };
+                        let mut solver = Solver::new(&p, settings).expect("valid problem");
+                        let sol = solver.solve();
+                        let key = format!("{rel:e}");
+                        *local.entry((key.clone(), sol.status.name())).or_default() += 1;
+                        *local_it.entry((key, sol.steps.total())).or_default() += 1;
+                        if matches!(
+                            sol.status,
+                            Status::IterationLimit | Status::NumericalTrouble
+                        ) {
+                            bad.lock().unwrap().push(format!(
+                                "{} rel {rel:e} {:?} {} value {:e} bound {:e} steps {:?} M {} {:?}",
+                                stress::name(seed, i),
+                                sol.status,
+                                p.objective,
+                                sol.value,
+                                sol.lower_bound,
+                                sol.steps,
+                                p.contacts.len(),
+                                p.contacts.iter().filter(|c| c.is_soft()).count()
+                            ));
+                        }
+                    }
+                    i += threads;
+                }
+                let mut g = tally.lock().unwrap();
+                for (k, v) in local {
+                    *g.entry(k).or_default() += v;
+                }
+                let mut g = iters.lock().unwrap();
+                for (k, v) in local_it {
+                    *g.entry(k).or_default() += v;
+                }
+            });
+        }
+    });
+    let secs = t0.elapsed().as_secs_f64();
+    println!(
+        "stress seed {seed}, {count} problems × 2 tolerances, method {}, {secs:.1} s",
+        method.name()
+    );
+    for ((rel, status), n) in tally.lock().unwrap().iter() {
+        println!("  rel {rel}: {status:<24} {n}");
+    }
+    for rel in ["1e-3", "1e-6"] {
+        let it = iters.lock().unwrap();
+        let mut hist: Vec<(u32, u64)> = it
+            .iter()
+            .filter(|((r, _), _)| r == rel)
+            .map(|((_, k), v)| (*k, *v))
+            .collect();
+        hist.sort();
+        let total: u64 = hist.iter().map(|h| h.1).sum();
+        let mean =
+            hist.iter().map(|(k, v)| *k as f64 * *v as f64).sum::<f64>() / total.max(1) as f64;
+        let mut acc = 0;
+        let median = hist
+            .iter()
+            .find(|(_, v)| {
+                acc += v;
+                acc * 2 >= total
+            })
+            .map_or(0, |h| h.0);
+        let max = hist.last().map_or(0, |h| h.0);
+        println!("  rel {rel}: iterations mean {mean:.2} median {median} max {max}");
+    }
+    let bad = bad.lock().unwrap();
+    println!("  undecided: {}", bad.len());
+    for b in bad.iter().take(40) {
+        println!("    {b}");
+    }
+}
