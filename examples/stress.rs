@@ -1,11 +1,13 @@
 //! Robustness run over the seeded stream of `fop_workspace::stress`: every problem solved at
-//! each tolerance, statuses tallied, every undecided solve listed.
+//! each tolerance, statuses tallied, every answer checked independently
+//! (`fop_workspace::check::verify_solution`), every undecided or failing solve listed.
 //! Usage: cargo run --release --example stress -- [--count 1000000] [--seed 1] [--method auto]
 //! Tolerances 1e-3 and 1e-6; all cores.
 use std::collections::BTreeMap;
 use std::sync::Mutex;
 
 use fop::{Method, Settings, Solver, Status};
+use fop_workspace::check::verify_solution;
 use fop_workspace::{arg, stress};
 
 fn main() {
@@ -32,18 +34,22 @@ fn main() {
                             ..Settings::with_rel_tol(rel)
                         };
                         let mut solver = Solver::new(&p, settings).expect("valid problem");
+                        let abs_tol = solver.settings().abs_tol;
                         let sol = solver.solve();
                         let key = format!("{rel:e}");
                         *local.entry((key.clone(), sol.status.name())).or_default() += 1;
                         *local_it.entry((key, sol.steps.total())).or_default() += 1;
+                        let verdict = verify_solution(&p, sol, rel, abs_tol);
                         if matches!(
                             sol.status,
                             Status::IterationLimit | Status::NumericalTrouble
-                        ) {
+                        ) || verdict.is_err()
+                        {
                             bad.lock().unwrap().push(format!(
-                                "{} rel {rel:e} {:?} {} value {:e} bound {:e} steps {:?} M {} {:?}",
+                                "{} rel {rel:e} {:?} ({}) {} value {:e} bound {:e} steps {:?} M {} soft {}",
                                 stress::name(seed, i),
                                 sol.status,
+                                verdict.err().unwrap_or_default(),
                                 p.objective,
                                 sol.value,
                                 sol.lower_bound,
@@ -97,7 +103,10 @@ fn main() {
         println!("  rel {rel}: iterations mean {mean:.2} median {median} max {max}");
     }
     let bad = bad.lock().unwrap();
-    println!("  undecided: {}", bad.len());
+    println!(
+        "  undecided or failing the independent checks: {}",
+        bad.len()
+    );
     for b in bad.iter().take(40) {
         println!("    {b}");
     }

@@ -8,10 +8,8 @@
 //! the cone boundary); such answers must still bracket the reference with their best certified
 //! bound, are printed, and may not exceed 3% of a corpus at 1e-6 and 5% at 1e-8.
 
-mod common;
-
-use common::{check_certificate, check_forces, dual_bound};
 use fop::{Settings, Solver, Status};
+use fop_workspace::check::{check_certificate, check_forces, dual_bound};
 use fop_workspace::corpus;
 
 /// Relative slack for comparing with a reference computed at 1e-10 by another solver.
@@ -98,7 +96,7 @@ fn run(file: &str, rel_tol: f64) -> Tally {
             }
             (Some("infeasible"), Status::PracticallyInfeasible) => {
                 tally.practically_infeasible += 1;
-                let wscale = common::norm(&p.wrench).max(1e-300);
+                let wscale = fop_workspace::check::norm(&p.wrench).max(1e-300);
                 if sol.lower_bound.is_nan() || sol.lower_bound <= 1e8 * wscale {
                     fail(format!(
                         "practically infeasible with bound only {}",

@@ -2,10 +2,8 @@
 //! (parallel grippers, collinear and duplicate contacts) and absurd scales end in a correct
 //! optimum or a verified certificate, never a panic, NaN or hang.
 
-mod common;
-
-use common::{check_certificate, check_forces};
 use fop::{Contact, Field, Objective, Problem, Settings, Solver, Status};
+use fop_workspace::check::{check_certificate, check_forces};
 use fop_workspace::clarabel_ref::{ClarabelAnswer, ClarabelFop, settings};
 
 fn three_finger() -> Problem {

@@ -61,19 +61,53 @@ pub(crate) fn min_eig<const N: usize>(u: &SVector<f64, N>) -> f64 {
     u[0] - body_norm(u)
 }
 
-/// The Nesterov–Todd scaling point w̄ (det w̄ = 1) and factor η of one cone.
+/// The Nesterov–Todd scaling of one cone, kept in spectral form: W̄ is the hyperbolic
+/// rotation with W̄e = w̄ (w̄₀ = cosh θ, w̄₁ = sinh θ·û), which scales e± = (1, ±û)/√2 by
+/// e^{±θ} and leaves the rest of the body orthogonal to û alone. Powers W^k v are computed
+/// from that decomposition, so no entry of size e^{2θ} ever cancels against one of size 1
+/// (at the end of a solve θ reaches 13–15: e^{4θ}, the condition number of W², is beyond
+/// 1e16).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct Nt<const N: usize> {
-    pub w: SVector<f64, N>,
+    /// η = (det s / det z)^¼.
     pub eta: f64,
+    /// û (zero head, unit body): the direction of w̄₁.
+    pub u: SVector<f64, N>,
+    /// e^θ = w̄₀ + ‖w̄₁‖ ≥ 1.
+    pub ep: f64,
 }
 
 impl<const N: usize> Nt<N> {
     /// The identity scaling (w̄ = e, η = 1).
     pub fn identity() -> Self {
-        let mut w = SVector::zeros();
-        w[0] = 1.0;
-        Self { w, eta: 1.0 }
+        Self::from_point(&Self::e(), 1.0)
+    }
+
+    /// e = (1, 0, …).
+    fn e() -> SVector<f64, N> {
+        let mut e = SVector::zeros();
+        e[0] = 1.0;
+        e
+    }
+
+    /// The scaling with point w̄ (det w̄ = 1) and factor η.
+    #[inline(always)]
+    pub fn from_point(w: &SVector<f64, N>, eta: f64) -> Self {
+        let b = body_norm(w);
+        let mut u = SVector::zeros();
+        if b > 0.0 {
+            for k in 1..N {
+                u[k] = w[k] / b;
+            }
+        } else if N > 1 {
+            // θ = 0: W = ηI, for which any unit body direction serves.
+            u[1] = 1.0;
+        }
+        Self {
+            eta,
+            u,
+            ep: w[0] + b,
+        }
     }
 
     /// The scaling of s, z ∈ int Q; None if either is not strictly inside.
@@ -90,56 +124,189 @@ impl<const N: usize> Nt<N> {
         let gamma = ((1.0 + zb.dot(&sb)) * 0.5).sqrt();
         let w = (sb + jmul(&zb)) / (2.0 * gamma);
         let eta = (rs / rz).sqrt();
-        (eta.is_finite() && w.iter().all(|x| x.is_finite())).then_some(Self { w, eta })
+        let nt = Self::from_point(&w, eta);
+        (eta.is_finite() && nt.ep.is_finite() && nt.u.iter().all(|x| x.is_finite())).then_some(nt)
     }
 
-    /// ŵ = J w̄.
+    /// The scaling point w̄ = W̄e.
+    pub fn point(&self) -> SVector<f64, N> {
+        self.power_unscaled(&Self::e(), 1)
+    }
+
+    /// W^k v for k ∈ {−2, −1, 1, 2}.
     #[inline(always)]
-    pub fn w_hat(&self) -> SVector<f64, N> {
-        jmul(&self.w)
+    pub fn power(&self, v: &SVector<f64, N>, k: i32) -> SVector<f64, N> {
+        self.power_unscaled(v, k) * self.eta.powi(k)
+    }
+
+    /// W̄^k v: e₊ ↦ e^{kθ}e₊, e₋ ↦ e^{−kθ}e₋, the body orthogonal to û fixed.
+    #[inline(always)]
+    fn power_unscaled(&self, v: &SVector<f64, N>, k: i32) -> SVector<f64, N> {
+        let mut t = 0.0;
+        for j in 1..N {
+            t += self.u[j] * v[j];
+        }
+        let (a, b) = (v[0] + t, v[0] - t);
+        let fp = self.ep.powi(k);
+        let fm = 1.0 / fp;
+        let mut out = *v;
+        out[0] = 0.5 * (fp * a + fm * b);
+        let c = 0.5 * (fp * a - fm * b) - t;
+        for j in 1..N {
+            out[j] += c * self.u[j];
+        }
+        out
     }
 
     /// W v.
     #[inline(always)]
     pub fn apply(&self, v: &SVector<f64, N>) -> SVector<f64, N> {
-        self.hyperbolic(v, 1.0) * self.eta
+        self.power(v, 1)
     }
 
     /// W⁻¹ v.
     #[inline(always)]
     pub fn apply_inv(&self, v: &SVector<f64, N>) -> SVector<f64, N> {
-        self.hyperbolic(v, -1.0) / self.eta
+        self.power(v, -1)
     }
 
-    /// W² v = η²(2w̄(w̄ᵀv) − Jv).
+    /// W² v.
     #[inline(always)]
     pub fn apply2(&self, v: &SVector<f64, N>) -> SVector<f64, N> {
-        (self.w * (2.0 * self.w.dot(v)) - jmul(v)) * (self.eta * self.eta)
+        self.power(v, 2)
     }
 
-    /// W⁻² v = η⁻²(2ŵ(ŵᵀv) − Jv).
+    /// W⁻² v.
     #[inline(always)]
     pub fn apply_inv2(&self, v: &SVector<f64, N>) -> SVector<f64, N> {
-        let wh = self.w_hat();
-        (wh * (2.0 * wh.dot(v)) - jmul(v)) / (self.eta * self.eta)
+        self.power(v, -2)
     }
 
-    /// [w̄₀, ±w̄₁ᵀ; ±w̄₁, I + w̄₁w̄₁ᵀ/(1 + w̄₀)] v with sign `sign` on the off-diagonal (the
-    /// hyperbolic rotation of W for +1, of W⁻¹ for −1).
+    /// Appends to `rows` the rows of a matrix B with BᵀB = MᵀW⁻²M, for the linear map M of
+    /// which `m_row(k)` gives row k (coordinates 0…`n_real`−1 of the cone; the rest are
+    /// structurally zero): B = (η⁻¹e^{−θ} e₊ᵀM; η⁻¹e^{θ} e₋ᵀM; η⁻¹ PᵀM) with P an orthonormal
+    /// basis of the body orthogonal to û, each row scaled by itself, so a QR factorisation
+    /// of the stacked rows keeps the accuracy that forming MᵀW⁻²M would lose.
     #[inline(always)]
-    fn hyperbolic(&self, v: &SVector<f64, N>, sign: f64) -> SVector<f64, N> {
-        let w = &self.w;
-        let mut w1v1 = 0.0;
-        for k in 1..N {
-            w1v1 += w[k] * v[k];
+    pub fn inverse_rows<const C: usize>(
+        &self,
+        n_real: usize,
+        m_row: impl Fn(usize) -> [f64; C],
+        rows: &mut RowStack<C>,
+    ) {
+        let inv_eta = 1.0 / self.eta;
+        let r0 = m_row(0);
+        // ûᵀM_body.
+        let mut um = [0.0; C];
+        for k in 1..n_real {
+            let rk = m_row(k);
+            for c in 0..C {
+                um[c] += self.u[k] * rk[c];
+            }
         }
-        let mut out = SVector::zeros();
-        out[0] = w[0] * v[0] + sign * w1v1;
-        let k1 = sign * v[0] + w1v1 / (1.0 + w[0]);
-        for k in 1..N {
-            out[k] = v[k] + k1 * w[k];
+        let h = std::f64::consts::FRAC_1_SQRT_2 * inv_eta;
+        let (fp, fm) = (1.0 / self.ep, self.ep);
+        rows.push(std::array::from_fn(|c| h * fp * (r0[c] + um[c])));
+        rows.push(std::array::from_fn(|c| h * fm * (r0[c] - um[c])));
+        if n_real <= 2 {
+            return;
         }
-        out
+        // Householder reflector H = I − 2ggᵀ/gᵀg of the body mapping û to ∓e₁; its other
+        // rows are an orthonormal basis of û⊥.
+        let sign = if self.u[1] > 0.0 { 1.0 } else { -1.0 };
+        let mut g = self.u;
+        g[1] += sign;
+        let mut gg = 0.0;
+        for k in 1..n_real {
+            gg += g[k] * g[k];
+        }
+        // gᵀM_body.
+        let mut gm = [0.0; C];
+        for k in 1..n_real {
+            let rk = m_row(k);
+            for c in 0..C {
+                gm[c] += g[k] * rk[c];
+            }
+        }
+        for k in 2..n_real {
+            let rk = m_row(k);
+            let f = 2.0 * g[k] / gg;
+            rows.push(std::array::from_fn(|c| inv_eta * (rk[c] - f * gm[c])));
+        }
+    }
+}
+
+/// Rows of up to 16 entries each gathered for a small QR factorisation.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct RowStack<const C: usize> {
+    pub rows: [[f64; C]; 16],
+    pub len: usize,
+}
+
+impl<const C: usize> RowStack<C> {
+    pub fn new() -> Self {
+        Self {
+            rows: [[0.0; C]; 16],
+            len: 0,
+        }
+    }
+
+    #[inline(always)]
+    pub fn push(&mut self, row: [f64; C]) {
+        self.rows[self.len] = row;
+        self.len += 1;
+    }
+
+    /// The upper-triangular R (n×n, n ≤ C, in the first n rows and columns) of a QR
+    /// factorisation of the stacked rows' first n columns, with rows
+    /// taken in order of decreasing norm (Householder QR is then accurate however unequal
+    /// the row scales are). None if a diagonal entry of R is zero or not finite.
+    #[inline(always)]
+    pub fn qr_r(&mut self, n: usize) -> Option<[[f64; C]; C]> {
+        let m = self.len;
+        let a = &mut self.rows[..m];
+        a.sort_unstable_by(|x, y| {
+            let nx: f64 = x.iter().map(|v| v * v).sum();
+            let ny: f64 = y.iter().map(|v| v * v).sum();
+            ny.total_cmp(&nx)
+        });
+        let mut r = [[0.0; C]; C];
+        for j in 0..n {
+            if j >= m {
+                return None;
+            }
+            // Householder vector for column j, rows j..m.
+            let mut norm = 0.0;
+            for row in a[j..].iter() {
+                norm += row[j] * row[j];
+            }
+            let norm = norm.sqrt();
+            if !(norm > 0.0 && norm.is_finite()) {
+                return None;
+            }
+            let alpha = if a[j][j] > 0.0 { -norm } else { norm };
+            let v0 = a[j][j] - alpha;
+            // v = (v0, a[j+1..][j]); vᵀv = 2 norm (norm − a_jj·sign) computed stably.
+            let vtv = v0 * v0 + (norm * norm - a[j][j] * a[j][j]).max(0.0);
+            a[j][j] = alpha;
+            if vtv > 0.0 {
+                for c in j + 1..n {
+                    let mut d = v0 * a[j][c];
+                    for row in a[j + 1..].iter() {
+                        d += row[j] * row[c];
+                    }
+                    let f = 2.0 * d / vtv;
+                    a[j][c] -= f * v0;
+                    for row in a[j + 1..].iter_mut() {
+                        row[c] -= f * row[j];
+                    }
+                }
+            }
+            for c in j..n {
+                r[j][c] = a[j][c];
+            }
+        }
+        Some(r)
     }
 }
 
@@ -182,10 +349,7 @@ pub(crate) fn max_step<const N: usize>(lambda: &SVector<f64, N>, d: &SVector<f64
         return 0.0;
     }
     let r = dl.sqrt();
-    let nt = Nt {
-        w: lambda / r,
-        eta: 1.0,
-    };
+    let nt = Nt::from_point(&(lambda / r), 1.0);
     let rho = nt.apply_inv(d) / r;
     let reach = body_norm(&rho) - rho[0];
     if reach > 0.0 {
@@ -243,7 +407,8 @@ mod tests {
     fn nt_scaling_maps_z_and_s_to_the_same_point() {
         for (s, z) in pairs() {
             let nt = Nt::new(&s, &z).unwrap();
-            assert!((jdot(&nt.w, &nt.w) - 1.0).abs() < 1e-12, "det w̄ = 1");
+            let w = nt.point();
+            assert!((jdot(&w, &w) - 1.0).abs() < 1e-12, "det w̄ = 1");
             let wz = nt.apply(&z);
             let wis = nt.apply_inv(&s);
             let scale = wz.norm();
@@ -317,7 +482,7 @@ mod tests {
         let z4 = Vector4::new(1.5, -0.2, 0.4, 0.0);
         let n3 = Nt::new(&s3, &z3).unwrap();
         let n4 = Nt::new(&s4, &z4).unwrap();
-        assert_eq!(n4.w[3], 0.0);
+        assert_eq!(n4.u[3], 0.0);
         let v3 = SVector::<f64, 3>::new(0.1, 0.2, 0.3);
         let v4 = Vector4::new(0.1, 0.2, 0.3, 0.0);
         let a3 = n3.apply_inv2(&v3);

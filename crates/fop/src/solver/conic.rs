@@ -33,9 +33,12 @@ pub(crate) trait Conic {
     const OBJ_SOC: bool;
     /// Has the objective linear row σ − f_z ≥ 0 (max_normal).
     const OBJ_LP: bool;
-    /// M_objᵀ J M_obj restricted to (f, σ): the coefficient of I on the forces and the σσ
-    /// entry (the cross terms are zero for every objective).
-    const OBJ_MJM: (f64, f64) = (0.0, 0.0);
+
+    /// Coordinates of the objective cone that are in use for contacts with `d` force
+    /// components (the rest of the stored 6-vector stays zero).
+    fn obj_dim(_d: usize) -> usize {
+        0
+    }
 
     /// M_obj (f, σ): the objective cone's slack without its constant part.
     #[inline(always)]
@@ -76,7 +79,10 @@ impl Conic for MaxForce {
     const SHARED_EPIGRAPH: bool = true;
     const OBJ_SOC: bool = true;
     const OBJ_LP: bool = false;
-    const OBJ_MJM: (f64, f64) = (-1.0, 1.0);
+
+    fn obj_dim(d: usize) -> usize {
+        d + 1
+    }
 
     #[inline(always)]
     fn obj_map<const D: usize>(f: &SVector<f64, D>, sigma: f64) -> SVector<f64, OBJ_N> {
@@ -93,7 +99,10 @@ impl Conic for SumForce {
     const SHARED_EPIGRAPH: bool = false;
     const OBJ_SOC: bool = true;
     const OBJ_LP: bool = false;
-    const OBJ_MJM: (f64, f64) = (-1.0, 1.0);
+
+    fn obj_dim(d: usize) -> usize {
+        d + 1
+    }
 
     #[inline(always)]
     fn obj_map<const D: usize>(f: &SVector<f64, D>, sigma: f64) -> SVector<f64, OBJ_N> {
@@ -111,7 +120,10 @@ impl Conic for SumSquares {
     const SHARED_EPIGRAPH: bool = false;
     const OBJ_SOC: bool = true;
     const OBJ_LP: bool = false;
-    const OBJ_MJM: (f64, f64) = (-4.0, 0.0);
+
+    fn obj_dim(d: usize) -> usize {
+        d + 2
+    }
 
     #[inline(always)]
     fn obj_map<const D: usize>(f: &SVector<f64, D>, sigma: f64) -> SVector<f64, OBJ_N> {

@@ -1,6 +1,6 @@
-//! The full Newton (KKT) system of the barrier method, written out densely with the
-//! structured step the solver computes for it: for checking the O(M) elimination of
-//! `newton.rs` against a dense factorisation, in tests and benchmarks. Allocates.
+//! The linear systems of both methods written out densely, with the step the structured
+//! O(M) elimination of `newton.rs` computes for them: for checking the elimination against
+//! a dense factorisation, in tests and benchmarks. Allocates.
 
 use crate::solver::objective::{Mode, with_mode};
 use crate::solver::{Iterate, Solver};
@@ -121,6 +121,227 @@ impl Solver {
             n,
             matrix: m,
             rhs,
+            step,
+        })
+    }
+}
+
+/// Positions of one contact's unknowns in the dense primal–dual system.
+struct PdLayout {
+    /// First force component.
+    f: usize,
+    /// Local σ (sum objectives), if any.
+    sigma: Option<usize>,
+    /// First coordinate of each cone: friction, objective, then the linear rows that are on.
+    fric: usize,
+    obj: Option<usize>,
+    lp: [Option<usize>; 3],
+}
+
+impl Solver {
+    /// Writes out the primal–dual method's full linear system at its current iterate (call
+    /// after a primal–dual solve), for the predictor's right-hand side, with the step the
+    /// structured O(M) elimination computes for it:
+    ///
+    /// ```text
+    ///   Aᵀdy − Mᵀdz = q1        (rows of x: forces, then σ)
+    ///   A dx        = q2        (the 6 equilibrium rows)
+    ///   M dx + W²dz = p         (the rows of every cone)
+    /// ```
+    ///
+    /// with W² written out from the Nesterov–Todd scaling of each cone. Unknowns: per
+    /// contact f_i (and a local σ_i), the shared σ (if any), y, then per contact every
+    /// cone's dz. None before a primal–dual solve or if the factorisation fails. Allocates;
+    /// for tests.
+    pub fn primal_dual_system(&mut self) -> Option<NewtonSystem> {
+        with_mode!(self.objective, K => self.primal_dual_system_for::<K>())
+    }
+
+    fn primal_dual_system_for<K: Mode>(&mut self) -> Option<NewtonSystem> {
+        use crate::solver::primal_dual::{LP_MF, LP_MS, Rhs};
+        self.point.pd_setup::<K>();
+        self.soft.pd_setup::<K>();
+        let res = self.pd_residuals::<K>();
+        if !(self.point.pd_scale::<K>() && self.soft.pd_scale::<K>()) {
+            return None;
+        }
+        let reduced = self.pd_factor::<K>()?;
+        let rhs = Rhs::Step { eta: 1.0 };
+        self.point.pd_set_q1::<K>(rhs);
+        self.soft.pd_set_q1::<K>(rhs);
+        self.point.pd_set_step_p::<K>(1.0, None);
+        self.soft.pd_set_step_p::<K>(1.0, None);
+        let q1s = -res.rx_sigma;
+        let q2 = res.ry;
+        let (dsigma, dy) = self.pd_solve_once::<K>(&reduced, q1s, &q2)?;
+        let n_obj = K::obj_dim(0);
+        // Layout: forces (and local σ) of every contact, shared σ, y, cones.
+        let m = self.slots.len();
+        let mut layout = Vec::with_capacity(m);
+        let mut n = 0;
+        for &(soft, _) in &self.slots {
+            let d = if soft { 4 } else { 3 };
+            let f = n;
+            n += d;
+            let sigma = (!K::SHARED_EPIGRAPH).then(|| {
+                n += 1;
+                n - 1
+            });
+            layout.push(PdLayout {
+                f,
+                sigma,
+                fric: 0,
+                obj: None,
+                lp: [None; 3],
+            });
+        }
+        let shared_at = K::SHARED_EPIGRAPH.then(|| {
+            n += 1;
+            n - 1
+        });
+        let y_at = n;
+        n += 6;
+        for (i, &(soft, k)) in self.slots.iter().enumerate() {
+            let d = if soft { 4 } else { 3 };
+            let on = if soft {
+                self.soft.pd[k].lp.map(|r| r.on)
+            } else {
+                self.point.pd[k].lp.map(|r| r.on)
+            };
+            let l = &mut layout[i];
+            l.fric = n;
+            n += d;
+            if K::OBJ_SOC {
+                l.obj = Some(n);
+                n += n_obj + d;
+            }
+            for (slot, on) in l.lp.iter_mut().zip(on) {
+                if on {
+                    *slot = Some(n);
+                    n += 1;
+                }
+            }
+        }
+        let mut mat = vec![0.0; n * n];
+        let mut rhs_v = vec![0.0; n];
+        let mut step = vec![0.0; n];
+        let mut set = |r: usize, c: usize, v: f64| mat[r * n + c] += v;
+        // Writes one group's rows; `$d` its force dimension.
+        macro_rules! group {
+            ($g:expr, $d:literal, $soft:expr) => {
+                for k in 0..$g.len() {
+                    let Some(i) = self.slots.iter().position(|&s| s == ($soft, k)) else {
+                        continue;
+                    };
+                    let l = &layout[i];
+                    let pd = &$g.pd[k];
+                    let a = &$g.a[k];
+                    let cone = &$g.cones[k];
+                    let sig_col = l.sigma.or(shared_at);
+                    // M's entries as (cone row, x column, value).
+                    let mut entries: Vec<(usize, usize, f64)> = Vec::new();
+                    let scale = crate::model::ContactModel::soc_scale(cone);
+                    for row in 0..$d {
+                        let o = crate::model::SOC_ORDER[row];
+                        entries.push((l.fric + row, l.f + o, scale[o]));
+                    }
+                    if let Some(ob) = l.obj {
+                        for j in 0..=$d {
+                            let (f, sg) = if j < $d {
+                                let mut e = nalgebra::SVector::<f64, $d>::zeros();
+                                e[j] = 1.0;
+                                (e, 0.0)
+                            } else {
+                                (nalgebra::SVector::<f64, $d>::zeros(), 1.0)
+                            };
+                            let col = K::obj_map(&f, sg);
+                            for row in 0..(n_obj + $d) {
+                                if col[row] != 0.0 {
+                                    let c = if j < $d {
+                                        l.f + j
+                                    } else {
+                                        sig_col.expect("σ")
+                                    };
+                                    entries.push((ob + row, c, col[row]));
+                                }
+                            }
+                        }
+                    }
+                    for r in 0..3 {
+                        if let Some(at) = l.lp[r] {
+                            entries.push((at, l.f + crate::model::NORMAL, LP_MF[r]));
+                            if LP_MS[r] != 0.0 {
+                                entries.push((at, sig_col.expect("σ"), LP_MS[r]));
+                            }
+                        }
+                    }
+                    // (I) Aᵀdy − Mᵀdz and (II) A dx; (III) M dx.
+                    for j in 0..$d {
+                        for r in 0..6 {
+                            set(l.f + j, y_at + r, a[(r, j)]);
+                            set(y_at + r, l.f + j, a[(r, j)]);
+                        }
+                        rhs_v[l.f + j] = pd.q1[j];
+                        step[l.f + j] = $g.factor[k].dx[j];
+                    }
+                    if let Some(sc) = l.sigma {
+                        rhs_v[sc] = pd.q1u;
+                        step[sc] = $g.factor[k].du;
+                    }
+                    for &(row, col, v) in &entries {
+                        set(col, row, -v);
+                        set(row, col, v);
+                    }
+                    // (III) W²dz, and the cones' right-hand sides and steps.
+                    let w2f = |v: &nalgebra::SVector<f64, $d>| pd.fric.nt.apply2(v);
+                    for c in 0..$d {
+                        let mut e = nalgebra::SVector::<f64, $d>::zeros();
+                        e[c] = 1.0;
+                        let col = w2f(&e);
+                        for row in 0..$d {
+                            set(l.fric + row, l.fric + c, col[row]);
+                        }
+                        rhs_v[l.fric + c] = pd.fric.p[c];
+                        step[l.fric + c] = pd.fric.dz[c];
+                    }
+                    if let Some(ob) = l.obj {
+                        let nr = n_obj + $d;
+                        for c in 0..nr {
+                            let mut e = nalgebra::SVector::<f64, 6>::zeros();
+                            e[c] = 1.0;
+                            let col = pd.obj.nt.apply2(&e);
+                            for row in 0..nr {
+                                set(ob + row, ob + c, col[row]);
+                            }
+                            rhs_v[ob + c] = pd.obj.p[c];
+                            step[ob + c] = pd.obj.dz[c];
+                        }
+                    }
+                    for r in 0..3 {
+                        if let Some(at) = l.lp[r] {
+                            let row = &pd.lp[r];
+                            set(at, at, row.w * row.w);
+                            rhs_v[at] = row.p;
+                            step[at] = row.dz;
+                        }
+                    }
+                }
+            };
+        }
+        group!(self.point, 3, false);
+        group!(self.soft, 4, true);
+        if let Some(sc) = shared_at {
+            rhs_v[sc] = q1s;
+            step[sc] = dsigma;
+        }
+        for r in 0..6 {
+            rhs_v[y_at + r] = q2[r];
+            step[y_at + r] = dy[r];
+        }
+        Some(NewtonSystem {
+            n,
+            matrix: mat,
+            rhs: rhs_v,
             step,
         })
     }

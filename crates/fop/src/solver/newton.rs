@@ -166,6 +166,42 @@ impl<const D: usize> BlockFactor<D> {
         true
     }
 
+    /// Takes a block factorised elsewhere: `l` its Cholesky factor (local scalar eliminated),
+    /// `local` the local scalar's terms, `shared` the product L⁻¹q_i and this block's Schur
+    /// complement contribution. False if `l` has a zero or non-finite diagonal.
+    #[inline(always)]
+    pub fn set_factor(
+        &mut self,
+        l: &SMatrix<f64, D, D>,
+        a: &SMatrix<f64, 6, D>,
+        local: Option<Local<D>>,
+        shared: Option<(&SVector<f64, D>, f64)>,
+        sums: &mut ReducedSums,
+    ) -> bool {
+        for k in 0..D {
+            let d = l[(k, k)];
+            if d == 0.0 || !d.is_finite() {
+                return false;
+            }
+        }
+        let mut y = *a;
+        forward_columns(l, &mut y);
+        add_gram(&mut sums.s22, &y);
+        if let Some((z, schur)) = shared {
+            sums.s21 += columns_times(&y, z);
+            sums.sigma += schur;
+            self.z = *z;
+        }
+        if let Some(loc) = local {
+            self.hfu = loc.hfu;
+            self.huu = loc.huu;
+            self.inv_huu = 1.0 / loc.huu;
+        }
+        self.l = *l;
+        self.y = y;
+        true
+    }
+
     /// Forward solve of this block's right-hand side (b_i, and b_u for a local scalar).
     #[inline(always)]
     pub fn forward_rhs(
@@ -205,16 +241,39 @@ impl<const D: usize> BlockFactor<D> {
     }
 }
 
-/// The factorised reduced system: Cholesky of S22 + s21 s21ᵀ/s11 and the shared scalar's
+/// A factor L (lower triangular) with L Lᵀ equal to the reduced 6×6 matrix.
+#[derive(Clone, Debug)]
+enum Factor6 {
+    /// From a Cholesky factorisation of the formed matrix.
+    Cholesky(Cholesky<f64, U6>),
+    /// From a QR factorisation of the rows whose Gram is the matrix (L = Rᵀ).
+    Rows(Matrix6<f64>),
+}
+
+/// The factorised reduced system: a factor of S22 + s21 s21ᵀ/s11 and the shared scalar's
 /// Schur complement s11.
 #[derive(Clone, Debug)]
 pub(crate) struct ReducedFactor {
-    chol: Cholesky<f64, U6>,
+    factor: Factor6,
     s11: f64,
     s21: Vector6<f64>,
 }
 
+/// A Cholesky factor whose pivots span more than this ratio has lost the small ones to
+/// roundoff (the formed matrix has condition number beyond 1e16).
+const PIVOT_RATIO_MIN: f64 = 1e-6;
+
 impl ReducedFactor {
+    /// The shared scalar's Schur complement s11 from the block sums and `shared_own`, the
+    /// shared scalar's own diagonal term (None when there is no shared scalar).
+    fn s11(sums: &ReducedSums, shared_own: Option<f64>) -> Option<f64> {
+        let s11 = match shared_own {
+            Some(own) => own + sums.sigma,
+            None => 1.0,
+        };
+        (!s11.is_nan() && s11 > 0.0).then_some(s11)
+    }
+
     /// Factors the reduced system from the block sums. `shared_own` is the shared scalar's own
     /// diagonal term (its terms outside every block), None when there is no shared scalar;
     /// `null_mask` is 1 on equilibrium rows no contact acts on. None if the reduced matrix is
@@ -224,23 +283,108 @@ impl ReducedFactor {
         shared_own: Option<f64>,
         null_mask: &Vector6<f64>,
     ) -> Option<Self> {
-        let s11 = match shared_own {
-            Some(own) => own + sums.sigma,
-            None => 1.0,
-        };
-        if s11.is_nan() || s11 <= 0.0 {
-            return None;
-        }
+        let s11 = Self::s11(sums, shared_own)?;
         let mut m = sums.s22 + sums.s21 * sums.s21.transpose() / s11;
         for k in 0..6 {
             m[(k, k)] += null_mask[k];
         }
         let chol = cholesky6_regularised(m)?;
         Some(Self {
-            chol,
+            factor: Factor6::Cholesky(chol),
             s11,
             s21: sums.s21,
         })
+    }
+
+    /// Whether the factor's pivots say the formed matrix was too ill-conditioned for its
+    /// small directions to survive (then [`ReducedFactor::from_rows`] is the accurate way).
+    pub fn lost_accuracy(&self) -> bool {
+        let Factor6::Cholesky(c) = &self.factor else {
+            return false;
+        };
+        let l = c.l_dirty();
+        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+        for k in 0..6 {
+            lo = lo.min(l[(k, k)].abs());
+            hi = hi.max(l[(k, k)].abs());
+        }
+        lo.is_nan() || lo < PIVOT_RATIO_MIN * hi
+    }
+
+    /// Factors the reduced system from rows whose Gram matrix it is: every block's columns
+    /// of Y_i = A_i L_i⁻ᵀ (`rows`), the shared scalar's row s21/√s11 and a unit row per null
+    /// direction, by Givens rotations into a triangular R — without forming the matrix, so
+    /// directions with singular values down to 1e-16 of the largest keep their accuracy.
+    pub fn from_rows(
+        sums: &ReducedSums,
+        shared_own: Option<f64>,
+        null_mask: &Vector6<f64>,
+        rows: impl Iterator<Item = Vector6<f64>>,
+    ) -> Option<Self> {
+        let s11 = Self::s11(sums, shared_own)?;
+        let mut r = Matrix6::<f64>::zeros();
+        let mut add = |mut v: Vector6<f64>| {
+            for k in 0..6 {
+                if v[k] == 0.0 {
+                    continue;
+                }
+                let (a, b) = (r[(k, k)], v[k]);
+                let h = a.hypot(b);
+                let (c, s) = (a / h, b / h);
+                r[(k, k)] = h;
+                for j in k + 1..6 {
+                    let (x, y) = (r[(k, j)], v[j]);
+                    r[(k, j)] = c * x + s * y;
+                    v[j] = c * y - s * x;
+                }
+            }
+        };
+        for row in rows {
+            add(row);
+        }
+        if shared_own.is_some() {
+            add(sums.s21 / s11.sqrt());
+        }
+        for k in 0..6 {
+            if null_mask[k] != 0.0 {
+                let mut e = Vector6::zeros();
+                e[k] = null_mask[k].sqrt();
+                add(e);
+            }
+        }
+        if (0..6).any(|k| !(r[(k, k)] > 0.0 && r[(k, k)].is_finite())) {
+            return None;
+        }
+        Some(Self {
+            factor: Factor6::Rows(r.transpose()),
+            s11,
+            s21: sums.s21,
+        })
+    }
+
+    /// Solves (L Lᵀ) x = b.
+    fn solve6(&self, b: &Vector6<f64>) -> Vector6<f64> {
+        match &self.factor {
+            Factor6::Cholesky(c) => c.solve(b),
+            Factor6::Rows(l) => {
+                let mut x = *b;
+                for i in 0..6 {
+                    let mut s = x[i];
+                    for k in 0..i {
+                        s -= l[(i, k)] * x[k];
+                    }
+                    x[i] = s / l[(i, i)];
+                }
+                for i in (0..6).rev() {
+                    let mut s = x[i];
+                    for k in i + 1..6 {
+                        s -= l[(k, i)] * x[k];
+                    }
+                    x[i] = s / l[(i, i)];
+                }
+                x
+            }
+        }
     }
 
     /// The shared step ds and the multiplier step dν for a right-hand side whose block parts
@@ -255,7 +399,7 @@ impl ReducedFactor {
     ) -> Option<(f64, Vector6<f64>)> {
         let b1 = b_s - rhs.zrho;
         let r = (rhs.yrho - b_p) - self.s21 * (b1 / self.s11);
-        let dnu = self.chol.solve(&r);
+        let dnu = self.solve6(&r);
         let ds = if shared {
             (b1 + self.s21.dot(&dnu)) / self.s11
         } else {

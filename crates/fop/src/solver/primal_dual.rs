@@ -27,8 +27,8 @@
 
 use nalgebra::{SMatrix, SVector, Vector6};
 
-use crate::model::{ContactModel, NORMAL};
-use crate::soc::{self, Nt};
+use crate::model::{ContactModel, NORMAL, SOC_ORDER};
+use crate::soc::{self, Nt, RowStack};
 use crate::solution::Status;
 use crate::solver::Solver;
 use crate::solver::certificate::{CERT_TOL, Multipliers};
@@ -46,6 +46,9 @@ macro_rules! trace {
         }
     };
 }
+
+/// Columns of a contact's QR factorisation: up to four force components and σ.
+const QR_COLS: usize = 5;
 
 /// Fraction of the longest step to the cone boundaries an iteration takes.
 const STEP_FRACTION: f64 = 0.99;
@@ -92,7 +95,7 @@ pub(crate) struct SocCone<const N: usize> {
 
 impl<const N: usize> Default for SocCone<N> {
     fn default() -> Self {
-        let e = Nt::<N>::identity().w;
+        let e = Nt::<N>::identity().point();
         Self {
             s: e,
             z: e,
@@ -157,11 +160,10 @@ const LP_OBJ: usize = 0;
 const LP_UPPER: usize = 1;
 const LP_LOWER: usize = 2;
 /// Coefficients of f_z and σ in each linear row's slack.
-const LP_MF: [f64; 3] = [-1.0, -1.0, 1.0];
-const LP_MS: [f64; 3] = [1.0, 0.0, 0.0];
+pub(super) const LP_MF: [f64; 3] = [-1.0, -1.0, 1.0];
+pub(super) const LP_MS: [f64; 3] = [1.0, 0.0, 0.0];
 
-/// One contact's primal–dual state: its part of x, its cones, and its block of the KKT
-/// matrix (kept for iterative refinement and the dense check).
+/// One contact's primal–dual state: its part of x, its cones and its parts of the solves.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct PdContact<const D: usize> {
     /// The iterate's forces and local epigraph scalar (unscaled by τ).
@@ -182,10 +184,6 @@ pub(crate) struct PdContact<const D: usize> {
     /// The constant solve's block step.
     pub x1: SVector<f64, D>,
     pub x1u: f64,
-    /// The block (MᵀW⁻²M)_ii: forces, coupling with σ, σσ entry.
-    pub h: SMatrix<f64, D, D>,
-    pub hfs: SVector<f64, D>,
-    pub hss: f64,
 }
 
 impl<const D: usize> Default for PdContact<D> {
@@ -204,9 +202,6 @@ impl<const D: usize> Default for PdContact<D> {
             acc_du: 0.0,
             x1: SVector::zeros(),
             x1u: 0.0,
-            h: SMatrix::zeros(),
-            hfs: SVector::zeros(),
-            hss: 0.0,
         }
     }
 }
@@ -241,6 +236,8 @@ pub(crate) struct PdGlobal {
     pub sigma1: f64,
     /// μ at the initial point.
     pub mu0: f64,
+    /// The normalised dual vector of the best bound so far.
+    pub best_dual: Vector6<f64>,
     /// Whether solves are refined (late iterations).
     pub refine: bool,
     /// The current step.
@@ -260,6 +257,7 @@ impl PdGlobal {
             y1: Vector6::zeros(),
             sigma1: 0.0,
             mu0: 1.0,
+            best_dual: Vector6::zeros(),
             refine: false,
             dy: Vector6::zeros(),
             dsigma: 0.0,
@@ -314,7 +312,7 @@ const REFINE_TOL: f64 = 1e-14;
 
 /// Which right-hand side a solve uses.
 #[derive(Clone, Copy, Debug, PartialEq)]
-enum Rhs {
+pub(super) enum Rhs {
     /// (−c, b, −h): the coefficient of dτ.
     Constant,
     /// (−ηr_x, ηr_y, −ηr_z + Wξ) with ξ given per cone in `p` already.
@@ -365,7 +363,7 @@ fn sigma_of<K: Conic>(shared: f64, local: f64) -> f64 {
 
 impl<C: ContactModel<D>, const D: usize> Group<C, D> {
     /// Which linear rows each contact has.
-    fn pd_setup<K: Conic>(&mut self) {
+    pub(super) fn pd_setup<K: Conic>(&mut self) {
         for i in 0..self.len() {
             let b = self.bounds[i];
             let pd = &mut self.pd[i];
@@ -432,7 +430,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
 
     /// Nesterov–Todd scalings and scaled points of every cone; false if an iterate left
     /// its cone.
-    fn pd_scale<K: Conic>(&mut self) -> bool {
+    pub(super) fn pd_scale<K: Conic>(&mut self) -> bool {
         for pd in self.pd.iter_mut() {
             let Some(nt) = Nt::new(&pd.fric.s, &pd.fric.z) else {
                 return false;
@@ -468,92 +466,78 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         }
     }
 
-    /// Assembles and factors every block (MᵀW⁻²M)_ii. False if a block is not positive
-    /// definite.
+    /// Factors every block (MᵀW⁻²M)_ii from a QR factorisation of its cones' scaled rows
+    /// (`Nt::inverse_rows`), never forming the block itself: R gives the block's Cholesky
+    /// factor, its coupling with σ and its Schur complement directly. False if a block is
+    /// singular.
     fn pd_factor<K: Conic>(&mut self, sums: &mut ReducedSums) -> bool {
-        let n = self.len();
-        for i in 0..n {
-            let cone = self.cones[i];
-            let pd = &mut self.pd[i];
-            // Friction cone: M = Q, MᵀW⁻²M = η⁻²(2aaᵀ − P) with a = Qᵀŵ, P = QᵀJQ.
-            let fk = 1.0 / (pd.fric.nt.eta * pd.fric.nt.eta);
-            let a = cone.pull_back_soc(&pd.fric.nt.w_hat());
-            let p = cone.quad();
-            let mut base = a * a.transpose() * (2.0 * fk);
-            for k in 0..D {
-                base[(k, k)] -= fk * p[k];
-            }
-            let mut hfs = SVector::<f64, D>::zeros();
-            let mut hss = 0.0;
-            // Bound rows act on f_z only; the max_normal row couples f_z and σ.
-            for r in [LP_UPPER, LP_LOWER] {
-                let row = &pd.lp[r];
-                if row.on {
-                    base[(NORMAL, NORMAL)] += 1.0 / (row.w * row.w);
-                }
-            }
-            let mut h = base;
-            let mut obj_k = 0.0;
-            let mut obj_gf = SVector::<f64, D>::zeros();
-            let mut obj_gs = 0.0;
-            if K::OBJ_SOC {
-                obj_k = 1.0 / (pd.obj.nt.eta * pd.obj.nt.eta);
-                let (gf, gs) = K::obj_pull_back::<D>(&pd.obj.nt.w_hat());
-                let (cff, css) = K::OBJ_MJM;
-                h += gf * gf.transpose() * (2.0 * obj_k);
-                for k in 0..D {
-                    h[(k, k)] -= obj_k * cff;
-                }
-                hfs += gf * (2.0 * obj_k * gs);
-                hss += obj_k * (2.0 * gs * gs - css);
-                obj_gf = gf;
-                obj_gs = gs;
-            }
-            let lp_obj_k = if pd.lp[LP_OBJ].on {
-                let k = 1.0 / (pd.lp[LP_OBJ].w * pd.lp[LP_OBJ].w);
-                h[(NORMAL, NORMAL)] += k;
-                hfs[NORMAL] -= k;
-                hss += k;
-                k
-            } else {
-                0.0
-            };
-            pd.h = h;
-            pd.hfs = hfs;
-            pd.hss = hss;
-            if cfg!(feature = "trace") {
-                trace!(
-                    "      block {i}: fric w0 {:.2e} eta {:.2e} obj w0 {:.2e} eta {:.2e}",
-                    pd.fric.nt.w[0], pd.fric.nt.eta, pd.obj.nt.w[0], pd.obj.nt.eta
-                );
-            }
-            let a_i = &self.a[i];
-            let sc = &mut self.factor[i];
-            let ok = if K::SHARED_EPIGRAPH {
-                let schur = || {
-                    if K::OBJ_SOC {
-                        magnitude_schur(&base, obj_k, &obj_gf, obj_gs)
-                    } else {
-                        normal_schur(&base, lp_obj_k)
-                    }
+        // Columns: a shared σ goes last (R's last row is then the Schur complement's square
+        // root); a local σ goes first (R's trailing block is then the block with σ
+        // eliminated).
+        let (col_f, col_s) = if K::SHARED_EPIGRAPH { (0, D) } else { (1, 0) };
+        let n_obj = K::obj_dim(D);
+        // The objective cone's map, column by column.
+        let mut m_obj = [[0.0; QR_COLS]; OBJ_N];
+        if K::OBJ_SOC {
+            for j in 0..=D {
+                let (f, sig) = if j < D {
+                    let mut e = SVector::<f64, D>::zeros();
+                    e[j] = 1.0;
+                    (e, 0.0)
+                } else {
+                    (SVector::zeros(), 1.0)
                 };
-                sc.factor(&h, a_i, None, Some((&hfs, hss)), schur, sums)
+                let col = K::obj_map(&f, sig);
+                let c = if j < D { col_f + j } else { col_s };
+                for (k, row) in m_obj.iter_mut().enumerate() {
+                    row[c] = col[k];
+                }
+            }
+        }
+        let n = self.len();
+        let (cones, a_all, pds) = (&self.cones[..n], &self.a[..n], &self.pd[..n]);
+        for (i, sc) in self.factor[..n].iter_mut().enumerate() {
+            let pd = &pds[i];
+            let cone = &cones[i];
+            let mut rows = RowStack::<QR_COLS>::new();
+            let scale = cone.soc_scale();
+            pd.fric.nt.inverse_rows(
+                D,
+                |k| {
+                    let mut r = [0.0; QR_COLS];
+                    let o = SOC_ORDER[k];
+                    r[col_f + o] = scale[o];
+                    r
+                },
+                &mut rows,
+            );
+            if K::OBJ_SOC {
+                pd.obj.nt.inverse_rows(n_obj, |k| m_obj[k], &mut rows);
+            }
+            for (r, row) in pd.lp.iter().enumerate() {
+                if row.on {
+                    let k = 1.0 / row.w;
+                    let mut v = [0.0; QR_COLS];
+                    v[col_f + NORMAL] = k * LP_MF[r];
+                    v[col_s] += k * LP_MS[r];
+                    rows.push(v);
+                }
+            }
+            let Some(rr) = rows.qr_r(D + 1) else {
+                return false;
+            };
+            let l = SMatrix::<f64, D, D>::from_fn(|a, b| rr[col_f + b][col_f + a]);
+            let ok = if K::SHARED_EPIGRAPH {
+                let z = SVector::<f64, D>::from_fn(|a, _| rr[a][D]);
+                sc.set_factor(&l, &a_all[i], None, Some((&z, rr[D][D] * rr[D][D])), sums)
             } else {
-                // Eliminate the local σ_i inside the block without cancellation: the
-                // objective cone's part of H − h_fσh_fσᵀ/h_σσ is
-                // k(−c_ff)(I − ĝĝᵀ) + k·along·ĝĝᵀ (see `local_along`).
-                let (cff, css) = K::OBJ_MJM;
-                let gf2 = obj_gf.norm_squared();
-                let mut red = base;
-                for k in 0..D {
-                    red[(k, k)] -= obj_k * cff;
-                }
-                if gf2 > 0.0 {
-                    let along = local_along(cff, css, obj_gs, gf2);
-                    red += obj_gf * obj_gf.transpose() * (obj_k * (along + cff) / gf2);
-                }
-                let local = Local { hfu: hfs, huu: hss };
-                sc.factor(&red, a_i, Some(local), None, || None, sums)
+                let r00 = rr[0][0];
+                let hfu = SVector::<f64, D>::from_fn(|a, _| r00 * rr[0][1 + a]);
+                let local = Local {
+                    hfu,
+                    huu: r00 * r00,
+                };
+                sc.set_factor(&l, &a_all[i], Some(local), None, sums)
             };
             if !ok {
                 return false;
@@ -564,7 +548,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
 
     /// Sets every block's first-row right-hand side q1 for `rhs` (the global parts are the
     /// caller's): −c, −ηr_x, 0 or +c; the force part of c is zero, its σ part one.
-    fn pd_set_q1<K: Conic>(&mut self, rhs: Rhs) {
+    pub(super) fn pd_set_q1<K: Conic>(&mut self, rhs: Rhs) {
         for pd in self.pd.iter_mut() {
             let (q1, q1u) = match rhs {
                 Rhs::Constant => (SVector::zeros(), -1.0),
@@ -751,7 +735,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
 
     /// Sets every cone's ξ and p = −ηr_z + Wξ for a step: the predictor (`corrector` None:
     /// ξ = −λ) or the corrector (ξ = λ \ (−λ∘λ − ds_aff∘dz_aff + σμe)).
-    fn pd_set_step_p<K: Conic>(&mut self, eta: f64, corrector: Option<f64>) {
+    pub(super) fn pd_set_step_p<K: Conic>(&mut self, eta: f64, corrector: Option<f64>) {
         for pd in self.pd.iter_mut() {
             set_soc_step_p(&mut pd.fric, eta, corrector);
             if K::OBJ_SOC {
@@ -974,64 +958,13 @@ fn lp_step(r: &mut LpRow, affine: bool) -> f64 {
     soc::max_step_lp(r.lambda, ds_scaled).min(soc::max_step_lp(r.lambda, wdz))
 }
 
-/// The objective cone's contribution k·along along ĝ after eliminating a local σ:
-/// −c_ff − 2c_σσ‖g_f‖²/(2g_σ² − c_σσ), which for the magnitude cone (c = (−1, 1), det ŵ = 1)
-/// is 1/(2g_σ² − 1) exactly, and for the rotated cone (c_σσ = 0) is −c_ff.
-#[inline(always)]
-fn local_along(cff: f64, css: f64, gs: f64, gf2: f64) -> f64 {
-    if css == 0.0 {
-        -cff
-    } else {
-        // 2g_σ² − 2‖g_f‖² = 2 det ŵ = 2.
-        let _ = gf2;
-        1.0 / (2.0 * gs * gs - css)
-    }
-}
-
-/// The magnitude cone's Schur complement contribution h_σσ − h_fσᵀH⁻¹h_fσ for a shared σ,
-/// without cancellation: with B the block's other terms, k = η⁻², g = (g_f, g_σ) = Mᵀŵ,
-/// A₀ = B + kI, φ = g_fᵀA₀⁻¹g_f and ψ = g_fᵀB A₀⁻¹g_f, it is k(1 + 2ψ)/(1 + 2kφ) (using
-/// 2g_σ² − 2‖g_f‖² = 2 det ŵ = 2).
-#[inline(always)]
-fn magnitude_schur<const D: usize>(
-    b: &SMatrix<f64, D, D>,
-    k: f64,
-    gf: &SVector<f64, D>,
-    _gs: f64,
-) -> Option<f64> {
-    let mut a0 = *b;
-    for j in 0..D {
-        a0[(j, j)] += k;
-    }
-    let l = crate::dense::cholesky_regularised(&a0)?;
-    let mut x = *gf;
-    crate::dense::forward(&l, &mut x);
-    let mut yv = b * gf;
-    crate::dense::forward(&l, &mut yv);
-    let phi = x.norm_squared();
-    let psi = x.dot(&yv).max(0.0);
-    Some(k * (1.0 + 2.0 * psi) / (1.0 + 2.0 * k * phi))
-}
-
-/// The max_normal row's Schur complement contribution: k − k²(H⁻¹)_zz with H = B + k e_z e_zᵀ
-/// is k/(1 + kρ), ρ = (B⁻¹)_zz (Sherman–Morrison), without cancellation.
-#[inline(always)]
-fn normal_schur<const D: usize>(b: &SMatrix<f64, D, D>, k: f64) -> Option<f64> {
-    let l = crate::dense::cholesky_regularised(b)?;
-    let mut e = SVector::<f64, D>::zeros();
-    e[NORMAL] = 1.0;
-    crate::dense::forward(&l, &mut e);
-    let rho = e.norm_squared();
-    Some(k / (1.0 + k * rho))
-}
-
 /// The global residuals of the embedding at the current iterate.
 #[derive(Clone, Copy, Debug)]
-struct Residuals {
+pub(super) struct Residuals {
     /// r_y = −A x + bτ.
-    ry: Vector6<f64>,
+    pub ry: Vector6<f64>,
     /// σ part of r_x (shared σ).
-    rx_sigma: f64,
+    pub rx_sigma: f64,
     /// r_τ.
     rtau: f64,
     /// μ = (sᵀz + τκ)/(ν + 1).
@@ -1087,6 +1020,7 @@ impl Solver {
                 return self.pd_stopped::<K>(Status::NumericalTrouble);
             };
             if alpha < STEP_MIN {
+                trace!("   step {alpha:e} too short");
                 return self.pd_stopped::<K>(Status::NumericalTrouble);
             }
         }
@@ -1116,6 +1050,7 @@ impl Solver {
         let (dtau_a, dkappa_a, alpha_a) =
             self.pd_direction::<K>(reduced, res, 1.0, -tau * kappa, den, true)?;
         let sigma = (1.0 - alpha_a.min(1.0)).powi(3).clamp(0.0, 1.0);
+        trace!("   affine step {alpha_a:.3e} sigma {sigma:.3e} dtau_a {dtau_a:.3e}");
         let sm = sigma * res.mu;
         // Corrector: centring σμ and the second-order term.
         self.point.pd_set_step_p::<K>(1.0 - sigma, Some(sm));
@@ -1124,6 +1059,7 @@ impl Solver {
         let (_, _, alpha_max) =
             self.pd_direction::<K>(reduced, res, 1.0 - sigma, dk, den, false)?;
         let alpha = (STEP_FRACTION * alpha_max).min(1.0);
+        trace!("   step {alpha:.3e}");
         self.point.pd_update(alpha);
         self.soft.pd_update(alpha);
         let g = &mut self.pd;
@@ -1232,7 +1168,7 @@ impl Solver {
 
     /// One unrefined solve for first-row right-hand sides q1 (blocks) and `q1s` (shared σ),
     /// equilibrium part `q2` and the cones' p.
-    fn pd_solve_once<K: Mode>(
+    pub(super) fn pd_solve_once<K: Mode>(
         &mut self,
         reduced: &ReducedFactor,
         q1s: f64,
@@ -1247,14 +1183,34 @@ impl Solver {
     }
 
     /// Factors the KKT matrix at the current scaling.
-    fn pd_factor<K: Mode>(&mut self) -> Option<ReducedFactor> {
+    pub(super) fn pd_factor<K: Mode>(&mut self) -> Option<ReducedFactor> {
         let mut sums = ReducedSums::zero();
         if !(self.point.pd_factor::<K>(&mut sums) && self.soft.pd_factor::<K>(&mut sums)) {
             trace!("   block failed");
             return None;
         }
         let own = K::SHARED_EPIGRAPH.then_some(0.0);
-        self.pd_last = ReducedFactor::new(&sums, own, &self.frame.null_mask);
+        let mask = self.frame.null_mask;
+        let mut reduced = ReducedFactor::new(&sums, own, &mask);
+        if reduced.as_ref().is_none_or(|r| r.lost_accuracy()) {
+            // Near the end of a solve one equilibrium direction may be reachable only
+            // through contacts pinned against their cones: the formed 6×6 matrix then has
+            // condition number beyond 1e16, and only its rows keep that direction.
+            trace!("   reduced system from rows");
+            let rows = self
+                .point
+                .factor
+                .iter()
+                .flat_map(|f| (0..3).map(move |k| Vector6::from(f.y.column(k))))
+                .chain(
+                    self.soft
+                        .factor
+                        .iter()
+                        .flat_map(|f| (0..4).map(move |k| Vector6::from(f.y.column(k)))),
+                );
+            reduced = ReducedFactor::from_rows(&sums, own, &mask, rows);
+        }
+        self.pd_last = reduced;
         if self.pd_last.is_none() {
             trace!("   reduced system failed: sigma {:e}", sums.sigma);
         }
@@ -1262,7 +1218,7 @@ impl Solver {
     }
 
     /// The embedding's residuals (block and cone parts stored in the groups).
-    fn pd_residuals<K: Mode>(&mut self) -> Residuals {
+    pub(super) fn pd_residuals<K: Mode>(&mut self) -> Residuals {
         let g = self.pd;
         let mut acc = ResidualSums::default();
         self.point.pd_residuals::<K>(&g, &mut acc);
@@ -1324,7 +1280,10 @@ impl Solver {
                 .point
                 .pd_initial_violation::<K>(primal)
                 .max(self.soft.pd_initial_violation::<K>(primal));
-            if v >= 0.0 {
+            // Shift every cone so that its smallest eigenvalue is at least one (ECOS shifts
+            // only points outside the cones; one exactly on a boundary then blocks the
+            // first step).
+            if v > -1.0 {
                 self.point.pd_shift::<K>(primal, 1.0 + v);
                 self.soft.pd_shift::<K>(primal, 1.0 + v);
             }
@@ -1355,7 +1314,11 @@ impl Solver {
             return Some(Status::Infeasible);
         }
         let (bound, k) = K::bound(n, &parts);
-        self.best_bound = self.best_bound.max(bound);
+        if bound > self.best_bound {
+            // Any dual point's bound is valid: keep the best, with the vector that proves it.
+            self.best_bound = bound;
+            self.pd.best_dual = v * k;
+        }
         let unit = self.unit();
         let worth_trying = res.pobj - self.best_bound
             <= CERTIFY_GAP * self.target_gap(self.best_bound)
@@ -1380,7 +1343,8 @@ impl Solver {
             self.solution.lower_bound = bound * self.unit();
             return Some(Status::PracticallyInfeasible);
         }
-        self.pd_record::<K>(value, bound, &(v * k));
+        let best_dual = self.pd.best_dual;
+        self.pd_record::<K>(value, bound, &best_dual);
         Some(status)
     }
 

@@ -2,7 +2,7 @@
 //! solver's internals): forces hold the object, certificates prove infeasibility, dual vectors
 //! prove the reported lower bound.
 
-#![allow(dead_code, clippy::needless_range_loop)]
+#![allow(clippy::needless_range_loop)] // index loops mirror the formulas
 
 use fop::{Certificate, Contact, Objective, Problem, Solution, Status};
 
@@ -262,9 +262,10 @@ pub fn dual_bound(problem: &Problem, v: &[f64; 6]) -> Option<f64> {
 }
 
 /// dist(y, K*) for the second-order cone {y_z ≥ μ‖y_t‖} (closed form), or for a soft cone
-/// {y_z ≥ μ‖(y_t, k·y_τ)‖}, k = γ/μ, the distance to the nearest boundary point found by a
-/// pattern search over (a, b) ↦ (a·ŷ_t, b, μ‖(a, k·b)‖): every candidate lies in K*, so the
-/// result can only overestimate dist and the bound stays valid.
+/// {y_z ≥ μ‖(y_t, k·y_τ)‖}, k = γ/μ, the distance to the nearest of its boundary rays
+/// (cos φ·ŷ_t/μ, sin φ/(μk), 1)·z, z ≥ 0: for each φ the best z is a closed-form
+/// projection, and φ is found by a dense scan refined by golden-section search. Every
+/// candidate lies in K*, so the result can only overestimate dist and the bound stays valid.
 fn soc_distance_upper(c: &Contact, yz: f64, yt: f64, ytau: f64) -> f64 {
     let mu = c.mu;
     let k = c.torsion.map_or(0.0, |g| g / c.mu);
@@ -277,46 +278,106 @@ fn soc_distance_upper(c: &Contact, yz: f64, yt: f64, ytau: f64) -> f64 {
         }
         return (mu * yt - yz) / (1.0 + mu * mu).sqrt();
     }
-    let dist = |a: f64, b: f64| {
-        let z = mu * (a * a + k * k * b * b).sqrt();
-        ((yt - a).powi(2) + (ytau - b).powi(2) + (yz - z).powi(2)).sqrt()
+    // Distance from y to the ray through (cos φ/μ, sin φ/(μk), 1) (tangential along y_t).
+    let ray = |phi: f64| -> f64 {
+        let d = [phi.cos() / mu, phi.sin() / (mu * k), 1.0];
+        let dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let z = ((yt * d[0] + ytau * d[1] + yz * d[2]) / dd).max(0.0);
+        ((yt - z * d[0]).powi(2) + (ytau - z * d[1]).powi(2) + (yz - z * d[2]).powi(2)).sqrt()
     };
-    let scale = (yt * yt + ytau * ytau + yz * yz).sqrt();
-    let mut best = (0.0, 0.0, dist(0.0, 0.0));
-    for (a, b) in [(yt, ytau), (0.5 * yt, 0.5 * ytau), (yt, 0.0), (0.0, ytau)] {
-        let d = dist(a, b);
-        if d < best.2 {
-            best = (a, b, d);
+    let n = 720;
+    let step = std::f64::consts::TAU / n as f64;
+    let mut best = (0.0, ray(0.0));
+    for i in 1..n {
+        let phi = -std::f64::consts::PI + i as f64 * step;
+        let d = ray(phi);
+        if d < best.1 {
+            best = (phi, d);
         }
     }
-    let mut h = scale;
-    while h > 1e-14 * scale {
-        let mut improved = false;
-        for (da, db) in [
-            (h, 0.0),
-            (-h, 0.0),
-            (0.0, h),
-            (0.0, -h),
-            (h, h),
-            (-h, -h),
-            (h, -h),
-            (-h, h),
-        ] {
-            let (a, b) = ((best.0 + da).max(0.0), best.1 + db);
-            let d = dist(a, b);
-            if d < best.2 {
-                best = (a, b, d);
-                improved = true;
-            }
-        }
-        if !improved {
-            h *= 0.5;
+    // Golden-section search in the bracket around the best sample.
+    let (mut a, mut b) = (best.0 - step, best.0 + step);
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut x1, mut x2) = (b - g * (b - a), a + g * (b - a));
+    let (mut f1, mut f2) = (ray(x1), ray(x2));
+    for _ in 0..80 {
+        if f1 < f2 {
+            b = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = b - g * (b - a);
+            f1 = ray(x1);
+        } else {
+            a = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = a + g * (b - a);
+            f2 = ray(x2);
         }
     }
-    best.2
+    best.1.min(f1).min(f2)
 }
 
 /// Whether a status is one the corpus reference can be compared with.
 pub fn is_certified(status: Status) -> bool {
     matches!(status, Status::Optimal | Status::Infeasible)
+}
+
+/// Checks a solve's answer independently, whatever its status: an optimal answer's forces
+/// hold the object (to 1e-6 relative), its bound is below its value and within the
+/// tolerance, and its dual vector proves (almost) that bound; an infeasible answer's
+/// certificate passes [`check_certificate`] at 1e-9; a practically infeasible one proves a
+/// bound above 1e8 times the wrench. Every other status is an error.
+pub fn verify_solution(
+    problem: &Problem,
+    sol: &Solution,
+    rel_tol: f64,
+    abs_tol: f64,
+) -> Result<(), String> {
+    match sol.status {
+        Status::Optimal => {
+            check_forces(problem, sol, 1e-6)?;
+            if sol.lower_bound.is_nan() || sol.lower_bound > sol.value {
+                return Err(format!(
+                    "bound {} above value {}",
+                    sol.lower_bound, sol.value
+                ));
+            }
+            let gap = sol.value - sol.lower_bound;
+            let allowed = rel_tol * sol.lower_bound.max(0.0) + abs_tol;
+            if gap > allowed * (1.0 + 1e-9) {
+                return Err(format!("gap {gap:e} above tolerance {allowed:e}"));
+            }
+            if let Some(b) = dual_bound(problem, &sol.dual)
+                && b < sol.lower_bound * (1.0 - 1e-6) - 1e-9
+            {
+                return Err(format!(
+                    "dual proves {b}, reported bound {}",
+                    sol.lower_bound
+                ));
+            }
+            Ok(())
+        }
+        Status::Infeasible => {
+            let cert = sol
+                .certificate()
+                .ok_or("infeasible without a certificate")?;
+            check_certificate(problem, cert, 1e-9).map(|_| ())
+        }
+        Status::PracticallyInfeasible => {
+            let w = norm(&problem.wrench).max(1e-300);
+            if sol.lower_bound > 1e8 * w {
+                Ok(())
+            } else {
+                Err(format!(
+                    "practically infeasible with bound only {}",
+                    sol.lower_bound
+                ))
+            }
+        }
+        s => Err(format!(
+            "undecided: {s:?} (value {}, bound {})",
+            sol.value, sol.lower_bound
+        )),
+    }
 }
