@@ -257,6 +257,43 @@ impl<const C: usize> RowStack<C> {
         self.len += 1;
     }
 
+    /// The upper-triangular R (n×n, as [`RowStack::qr_r`]) from the Cholesky factor of the
+    /// rows' Gram matrix: cheaper, and as accurate while the rows are well conditioned.
+    /// None if the Gram matrix is not numerically positive definite.
+    #[inline(always)]
+    pub fn cholesky_r(&self, n: usize) -> Option<[[f64; C]; C]> {
+        let mut g = [[0.0; C]; C];
+        for row in &self.rows[..self.len] {
+            for i in 0..n {
+                let ri = row[i];
+                for j in i..n {
+                    g[i][j] += ri * row[j];
+                }
+            }
+        }
+        // G = RᵀR, R upper triangular.
+        let mut r = [[0.0; C]; C];
+        for i in 0..n {
+            let mut d = g[i][i];
+            for k in 0..i {
+                d -= r[k][i] * r[k][i];
+            }
+            if d.is_nan() || d <= 0.0 {
+                return None;
+            }
+            let d = d.sqrt();
+            r[i][i] = d;
+            for j in i + 1..n {
+                let mut v = g[i][j];
+                for k in 0..i {
+                    v -= r[k][i] * r[k][j];
+                }
+                r[i][j] = v / d;
+            }
+        }
+        Some(r)
+    }
+
     /// The upper-triangular R (n×n, n ≤ C, in the first n rows and columns) of a QR
     /// factorisation of the stacked rows' first n columns, with rows
     /// taken in order of decreasing norm (Householder QR is then accurate however unequal
@@ -265,11 +302,19 @@ impl<const C: usize> RowStack<C> {
     pub fn qr_r(&mut self, n: usize) -> Option<[[f64; C]; C]> {
         let m = self.len;
         let a = &mut self.rows[..m];
-        a.sort_unstable_by(|x, y| {
-            let nx: f64 = x.iter().map(|v| v * v).sum();
-            let ny: f64 = y.iter().map(|v| v * v).sum();
-            ny.total_cmp(&nx)
-        });
+        // Insertion sort by decreasing norm (m ≤ 16), each norm computed once.
+        let mut norms = [0.0; 16];
+        for (k, row) in a.iter().enumerate() {
+            norms[k] = row[..n].iter().map(|v| v * v).sum();
+        }
+        for k in 1..m {
+            let mut j = k;
+            while j > 0 && norms[j - 1] < norms[j] {
+                norms.swap(j - 1, j);
+                a.swap(j - 1, j);
+                j -= 1;
+            }
+        }
         let mut r = [[0.0; C]; C];
         for j in 0..n {
             if j >= m {
@@ -338,25 +383,46 @@ pub(crate) fn jordan_solve<const N: usize>(
     out
 }
 
-/// The longest α with λ + α d ∈ Q, for λ ∈ int Q (+∞ if the ray stays inside). Computed
-/// after the hyperbolic rotation that maps λ/√det λ to e, where the answer is
-/// 1/(‖ρ₁‖ − ρ₀): exact and free of the cancellation of the plain quadratic near the
-/// boundary.
+/// The hyperbolic rotation that maps λ/√det λ to e, for the longest step from λ along any
+/// direction: after it the answer is 1/(‖ρ₁‖ − ρ₀), exact and free of the cancellation of
+/// the plain quadratic near the boundary. Computed once per iteration for the four step
+/// lengths (predictor and corrector, s and z) of each cone.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct StepFrame<const N: usize> {
+    rotation: Nt<N>,
+    inv_r: f64,
+}
+
+impl<const N: usize> StepFrame<N> {
+    /// The frame of λ ∈ int Q; None if λ is not strictly inside.
+    #[inline(always)]
+    pub fn new(lambda: &SVector<f64, N>) -> Option<Self> {
+        let dl = det(lambda);
+        if dl.is_nan() || dl <= 0.0 || lambda[0] <= 0.0 {
+            return None;
+        }
+        let r = dl.sqrt();
+        Some(Self {
+            rotation: Nt::from_point(&(lambda / r), 1.0),
+            inv_r: 1.0 / r,
+        })
+    }
+
+    /// The longest α with λ + α d ∈ Q (+∞ if the ray stays inside).
+    #[inline(always)]
+    pub fn max_step(&self, d: &SVector<f64, N>) -> f64 {
+        let rho = self.rotation.apply_inv(d) * self.inv_r;
+        let reach = body_norm(&rho) - rho[0];
+        if reach > 0.0 { 1.0 / reach } else { f64::INFINITY }
+    }
+}
+
+/// The longest α with λ + α d ∈ Q, for λ ∈ int Q (+∞ if the ray stays inside; 0 if λ is
+/// not inside).
 #[inline(always)]
+#[cfg(test)]
 pub(crate) fn max_step<const N: usize>(lambda: &SVector<f64, N>, d: &SVector<f64, N>) -> f64 {
-    let dl = det(lambda);
-    if dl.is_nan() || dl <= 0.0 {
-        return 0.0;
-    }
-    let r = dl.sqrt();
-    let nt = Nt::from_point(&(lambda / r), 1.0);
-    let rho = nt.apply_inv(d) / r;
-    let reach = body_norm(&rho) - rho[0];
-    if reach > 0.0 {
-        1.0 / reach
-    } else {
-        f64::INFINITY
-    }
+    StepFrame::new(lambda).map_or(0.0, |f| f.max_step(d))
 }
 
 /// The longest α with x + α dx ≥ 0 for x > 0 (+∞ if dx ≥ 0).

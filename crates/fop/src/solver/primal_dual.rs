@@ -28,7 +28,7 @@
 use nalgebra::{SMatrix, SVector, Vector6};
 
 use crate::model::{ContactModel, NORMAL, SOC_ORDER};
-use crate::soc::{self, Nt, RowStack};
+use crate::soc::{self, Nt, RowStack, StepFrame};
 use crate::solution::Status;
 use crate::solver::Solver;
 use crate::solver::certificate::{CERT_TOL, Multipliers};
@@ -49,6 +49,9 @@ macro_rules! trace {
 
 /// Columns of a contact's QR factorisation: up to four force components and σ.
 const QR_COLS: usize = 5;
+/// A cone whose scaling has e^θ up to this (condition number of W² up to 1e12) leaves its
+/// block accurate when formed explicitly; beyond it the block is factored by QR.
+const EXPLICIT_EP: f64 = 1e3;
 
 /// Fraction of the longest step to the cone boundaries an iteration takes.
 const STEP_FRACTION: f64 = 0.99;
@@ -75,6 +78,8 @@ pub(crate) struct SocCone<const N: usize> {
     /// Nesterov–Todd scaling of (s, z) and the scaled point λ = W z = W⁻¹ s.
     pub nt: Nt<N>,
     pub lambda: SVector<f64, N>,
+    /// λ's frame for step lengths.
+    pub frame: StepFrame<N>,
     /// Residual r_z = M x + hτ − s.
     pub rz: SVector<f64, N>,
     /// The current step's ξ = λ \ d_s (W dz + W⁻¹ds = ξ).
@@ -101,6 +106,7 @@ impl<const N: usize> Default for SocCone<N> {
             z: e,
             nt: Nt::identity(),
             lambda: e,
+            frame: StepFrame::new(&e).expect("e is inside"),
             rz: SVector::zeros(),
             xi: SVector::zeros(),
             p: SVector::zeros(),
@@ -432,17 +438,8 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
     /// its cone.
     pub(super) fn pd_scale<K: Conic>(&mut self) -> bool {
         for pd in self.pd.iter_mut() {
-            let Some(nt) = Nt::new(&pd.fric.s, &pd.fric.z) else {
+            if !scale_cone(&mut pd.fric) || (K::OBJ_SOC && !scale_cone(&mut pd.obj)) {
                 return false;
-            };
-            pd.fric.nt = nt;
-            pd.fric.lambda = nt.apply(&pd.fric.z);
-            if K::OBJ_SOC {
-                let Some(nt) = Nt::new(&pd.obj.s, &pd.obj.z) else {
-                    return false;
-                };
-                pd.obj.nt = nt;
-                pd.obj.lambda = nt.apply(&pd.obj.z);
             }
             for row in pd.lp.iter_mut().filter(|r| r.on) {
                 if !(row.s > 0.0 && row.z > 0.0) {
@@ -523,8 +520,16 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
                     rows.push(v);
                 }
             }
-            let Some(rr) = rows.qr_r(D + 1) else {
-                return false;
+            // While every cone is well scaled, the rows' Gram matrix and its Cholesky factor
+            // (the same R, at a fraction of the cost) are accurate; the QR is for cones
+            // whose scaling has run away (late iterations, contacts pinned to a boundary).
+            let well_scaled = pd.fric.nt.ep <= EXPLICIT_EP && (!K::OBJ_SOC || pd.obj.nt.ep <= EXPLICIT_EP);
+            let rr = match well_scaled.then(|| rows.cholesky_r(D + 1)).flatten() {
+                Some(r) => r,
+                None => match rows.qr_r(D + 1) {
+                    Some(r) => r,
+                    None => return false,
+                },
             };
             let l = SMatrix::<f64, D, D>::from_fn(|a, b| rr[col_f + b][col_f + a]);
             let ok = if K::SHARED_EPIGRAPH {
@@ -932,6 +937,22 @@ fn set_soc_step_p<const N: usize>(c: &mut SocCone<N>, eta: f64, corrector: Optio
     c.p = -c.rz * eta + c.nt.apply(&c.xi);
 }
 
+/// One cone's Nesterov–Todd scaling, scaled point λ and λ's step frame; false if s or z
+/// has left the cone.
+#[inline(always)]
+fn scale_cone<const N: usize>(c: &mut SocCone<N>) -> bool {
+    let Some(nt) = Nt::new(&c.s, &c.z) else {
+        return false;
+    };
+    c.nt = nt;
+    c.lambda = nt.apply(&c.z);
+    let Some(frame) = StepFrame::new(&c.lambda) else {
+        return false;
+    };
+    c.frame = frame;
+    true
+}
+
 /// The scaled steps W⁻¹ds = ξ − W dz and W dz of one cone, its ds, and the longest step
 /// keeping both s and z inside; the predictor's scaled steps are kept for the corrector.
 #[inline(always)]
@@ -943,7 +964,7 @@ fn soc_step<const N: usize>(c: &mut SocCone<N>, affine: bool) -> f64 {
         c.ds_aff = ds_scaled;
         c.dz_aff = wdz;
     }
-    soc::max_step(&c.lambda, &ds_scaled).min(soc::max_step(&c.lambda, &wdz))
+    c.frame.max_step(&ds_scaled).min(c.frame.max_step(&wdz))
 }
 
 #[inline(always)]
