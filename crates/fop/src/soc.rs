@@ -275,8 +275,8 @@ impl<const C: usize> RowStack<C> {
         let mut r = [[0.0; C]; C];
         for i in 0..n {
             let mut d = g[i][i];
-            for k in 0..i {
-                d -= r[k][i] * r[k][i];
+            for rk in &r[..i] {
+                d -= rk[i] * rk[i];
             }
             if d.is_nan() || d <= 0.0 {
                 return None;
@@ -285,8 +285,8 @@ impl<const C: usize> RowStack<C> {
             r[i][i] = d;
             for j in i + 1..n {
                 let mut v = g[i][j];
-                for k in 0..i {
-                    v -= r[k][i] * r[k][j];
+                for rk in &r[..i] {
+                    v -= rk[i] * rk[j];
                 }
                 r[i][j] = v / d;
             }
