@@ -61,8 +61,6 @@ fn solves_and_updates_allocate_nothing() {
             let c0 = p.contacts[0].clone();
             let (n, warm) = count(|| {
                 solver.set_wrench(w).unwrap();
-                solver.set_mu(0, c0.mu * 1.01).unwrap();
-                solver.set_mu(0, c0.mu).unwrap();
                 solver.set_targets(None, None);
                 let s = solver.solve();
                 (s.status, s.warm_started)
@@ -71,7 +69,12 @@ fn solves_and_updates_allocate_nothing() {
             if warm.0 == Status::Optimal && warm.1 {
                 seen[1] = true;
             }
+            let mut moved = c0.clone();
+            moved.position[0] += 1e-3;
             let (n, _) = count(|| {
+                solver.set_mu(0, c0.mu * 1.01).unwrap();
+                solver.set_mu(0, c0.mu).unwrap();
+                solver.set_contact(0, &moved).unwrap();
                 solver.set_contact(0, &c0).unwrap();
                 solver.solve().status
             });

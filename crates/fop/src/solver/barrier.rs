@@ -7,6 +7,7 @@
 use nalgebra::Vector6;
 
 use crate::model::ContactModel;
+use crate::settings::Method;
 use crate::solution::Status;
 use crate::solver::certificate::{CERT_TOL, Multipliers};
 use crate::solver::group::Group;
@@ -21,6 +22,11 @@ const WARM_MARGIN: f64 = 1e-4;
 const WARM_PROJECTIONS: usize = 8;
 /// Smallest normal force (internal units, relative to the wrench) a warm start leaves.
 const WARM_FLOOR: f64 = 1e-4;
+/// With [`Method::Auto`], a warm start is tried only when the last solution, rescaled,
+/// balances the new wrench to within this fraction of it (after a contact change: the
+/// second limit).
+const WARM_RESIDUAL_MAX: f64 = 3e-2;
+const WARM_RESIDUAL_MAX_CONTACTS: f64 = 1e-3;
 
 /// Fraction of the longest feasible step a line search starts from.
 const FRACTION_TO_BOUNDARY: f64 = 0.9;
@@ -385,6 +391,23 @@ impl Solver {
         let ratio = ws.scale / self.scale;
         self.point.restore(ratio);
         self.soft.restore(ratio);
+        if self.settings.method == Method::Auto {
+            // The last solution must nearly balance the new wrench (‖w‖ = 1 internally).
+            // Measured on the §VIII families: after a wrench change alone, warm starts from
+            // within 3% succeeded in 98% of the tries and beyond it in at most 84%; after a
+            // contact change in at most 78% even from within 3%. A failed one costs its
+            // budget on top of a cold solve, which the primal–dual method makes in 5–8
+            // iterations, so beyond these limits the cold solve is cheaper.
+            let r = self.point.af() + self.soft.af() + self.w;
+            let limit = if self.contacts_changed {
+                WARM_RESIDUAL_MAX_CONTACTS
+            } else {
+                WARM_RESIDUAL_MAX
+            };
+            if r.norm() > limit {
+                return Outcome::WarmFailed;
+            }
+        }
         // Alternate projections onto the new equilibrium (least-norm correction) and into
         // the cones (raise f_z): usually one round; if a force still sticks out after the
         // last round, phase II starts infeasible and its Newton steps restore equilibrium.

@@ -114,6 +114,9 @@ pub struct Solver {
     best_bound: f64,
     /// Whether the groups' forces hold the object (so a stopped solve can report their value).
     feasible_forces: bool,
+    /// Whether a contact changed since the last solve (a warm start then starts from the
+    /// forces of a different grasp, not only of a different wrench).
+    contacts_changed: bool,
     /// The primal–dual method's global variables.
     pd: PdGlobal,
     /// The primal–dual method's last factorised reduced system.
@@ -190,6 +193,7 @@ impl Solver {
             },
             best_bound: 0.0,
             feasible_forces: false,
+            contacts_changed: false,
             pd: PdGlobal::new(),
             pd_last: None,
             warm: None,
@@ -257,23 +261,37 @@ impl Solver {
         let p = Vector3::from(contact.position);
         let max = contact.max_normal.unwrap_or(f64::INFINITY);
         let min = contact.min_normal.unwrap_or(f64::NEG_INFINITY);
-        if is_soft {
+        let unchanged = if is_soft {
             let g = &mut self.soft;
-            g.cones[k] = soft_cone(contact.mu, contact.torsion.unwrap_or(1.0));
+            let cone = soft_cone(contact.mu, contact.torsion.unwrap_or(1.0));
+            let same = g.cones[k] == cone && g.rot[k] == r && g.pos[k] == p;
+            g.cones[k] = cone;
             g.rot[k] = r;
             g.pos[k] = p;
             g.a_user[k] = contact_matrix::<4>(&r, &p);
+            let same = same && g.bounds_user[k] == (max, min);
             g.bounds_user[k] = (max, min);
+            same
         } else {
             let g = &mut self.point;
-            g.cones[k] = PointContact { mu: contact.mu };
+            let cone = PointContact { mu: contact.mu };
+            let same = g.cones[k] == cone && g.rot[k] == r && g.pos[k] == p;
+            g.cones[k] = cone;
             g.rot[k] = r;
             g.pos[k] = p;
             g.a_user[k] = contact_matrix::<3>(&r, &p);
+            let same = same && g.bounds_user[k] == (max, min);
             g.bounds_user[k] = (max, min);
+            same
+        };
+        if unchanged {
+            // Families set every contact of a candidate; the ones that did not move change
+            // nothing.
+            return Ok(());
         }
         self.has_min_bounds = self.point.bounds_user.iter().any(|b| b.1.is_finite())
             || self.soft.bounds_user.iter().any(|b| b.1.is_finite());
+        self.contacts_changed = true;
         self.rebuild_frame();
         Ok(())
     }
@@ -293,14 +311,18 @@ impl Solver {
                 "must be positive and finite",
             ));
         }
-        if is_soft {
+        let changed = if is_soft {
             let c = self.soft.cones[k];
             // Keep γ: σ = (μ/γ)², γ = μ/sqrt(σ).
             let gamma = c.mu / c.sigma.sqrt();
             self.soft.cones[k] = soft_cone(mu, gamma);
+            c.mu != mu
         } else {
+            let changed = self.point.cones[k].mu != mu;
             self.point.cones[k] = PointContact { mu };
-        }
+            changed
+        };
+        self.contacts_changed |= changed;
         Ok(())
     }
 
@@ -395,6 +417,7 @@ impl Solver {
         self.best_bound = 0.0;
         self.feasible_forces = false;
         let status = self.run(warm);
+        self.contacts_changed = false;
         self.finish(status);
         &self.solution
     }
