@@ -3,8 +3,11 @@
 //! prints the tables beside the paper's figures (markdown, for `BENCHMARKS.md`).
 //!
 //! ```text
-//! cargo run --release --example paper_experiment [-- --fops 10000 --boxes 200 --searches 100 --seed 1]
+//! cargo run --release --example paper_experiment [-- --fops 10000 --boxes 200 --searches 100 --seed 1 --method barrier]
 //! ```
+//!
+//! `--method barrier` (the default) is the paper's method; `--method auto` is fop's default
+//! (primal–dual cold solves, barrier warm starts).
 //!
 //! 1. single FOPs: share infeasible, Newton steps (mean, std, min, max), time per FOP;
 //! 2. worst case over a ±25% wrench box (64 vertices + centre): Newton steps per FOP cold,
@@ -18,15 +21,24 @@ use fop::family::{
     BoxOptions, ClosureOptions, SearchOptions, VertexOrder, WrenchBox, force_closure, hill_climb,
     worst_case,
 };
-use fop::{Contact, Objective, Settings, Solver, Status};
+use fop::{Contact, Method, Objective, Settings, Solver, Status};
 use fop_models::{Pose, Scene, SceneGenerator, grasp_into, place_contacts};
 
 use fop_workspace::arg;
 
 const REL_TOL: f64 = 1e-2;
 
+/// The method of `--method` (default: the paper's barrier method).
+fn method() -> Method {
+    Method::from_name(&arg("--method", "barrier".to_string()))
+        .expect("--method: auto, primal-dual or barrier")
+}
+
 fn settings() -> Settings {
-    Settings::with_rel_tol(REL_TOL)
+    Settings {
+        method: method(),
+        ..Settings::with_rel_tol(REL_TOL)
+    }
 }
 
 /// Feasible scenes (the nominal FOP holds), for the family experiments.
@@ -255,7 +267,10 @@ fn main() {
     let n = arg::<usize>("--fops", 10_000);
     let boxes = arg::<usize>("--boxes", 200);
     let searches = arg::<usize>("--searches", 100);
-    println!("# Paper experiment (§VIII), ε_rel = {REL_TOL}, seed {seed}\n");
+    println!(
+        "# Paper experiment (§VIII), ε_rel = {REL_TOL}, seed {seed}, method {}\n",
+        method().name()
+    );
     single_fops(seed, n);
     let scenes = feasible_scenes(seed + 1, boxes.max(searches));
     wrench_boxes(&scenes[..boxes.min(scenes.len())]);

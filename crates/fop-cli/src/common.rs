@@ -23,6 +23,10 @@ pub struct ToleranceArgs {
     /// Absolute gap value − lower_bound at which a solve stops.
     #[arg(long, default_value_t = fop::Settings::default().abs_tol, value_parser = positive_f64)]
     pub abs_tol: f64,
+    /// Interior-point method: auto (primal–dual for cold solves, the paper's barrier method
+    /// for warm starts), primal-dual, or barrier.
+    #[arg(long, default_value = "auto", value_parser = method)]
+    pub method: fop::Method,
 }
 
 impl ToleranceArgs {
@@ -31,6 +35,7 @@ impl ToleranceArgs {
         fop::Settings {
             rel_tol: self.rel_tol,
             abs_tol: self.abs_tol,
+            method: self.method,
             ..fop::Settings::default()
         }
     }
@@ -44,6 +49,12 @@ pub fn positive_f64(s: &str) -> Result<f64, String> {
     } else {
         Err(format!("must be a finite number > 0, got {s}"))
     }
+}
+
+/// clap parser for a method name.
+pub fn method(s: &str) -> Result<fop::Method, String> {
+    fop::Method::from_name(s)
+        .ok_or_else(|| format!("unknown method `{s}` (expected auto, primal-dual or barrier)"))
 }
 
 /// clap parser for an objective name.

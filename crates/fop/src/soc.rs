@@ -413,7 +413,11 @@ impl<const N: usize> StepFrame<N> {
     pub fn max_step(&self, d: &SVector<f64, N>) -> f64 {
         let rho = self.rotation.apply_inv(d) * self.inv_r;
         let reach = body_norm(&rho) - rho[0];
-        if reach > 0.0 { 1.0 / reach } else { f64::INFINITY }
+        if reach > 0.0 {
+            1.0 / reach
+        } else {
+            f64::INFINITY
+        }
     }
 }
 

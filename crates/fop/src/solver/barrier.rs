@@ -313,6 +313,12 @@ impl Solver {
         best: Option<(f64, Vector6<f64>, f64, f64)>,
         status: Status,
     ) -> Outcome {
+        if cfg!(feature = "trace") {
+            eprintln!(
+                "phase I stuck ({status:?}), best candidate violation {:?}",
+                best.map(|b| b.0)
+            );
+        }
         match best {
             Some((violation, v, t, s)) if violation <= CERT_TOL_FINAL => {
                 self.write_certificate(&v, Some(Multipliers::Barrier { t, shift: s }));

@@ -523,7 +523,8 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
             // While every cone is well scaled, the rows' Gram matrix and its Cholesky factor
             // (the same R, at a fraction of the cost) are accurate; the QR is for cones
             // whose scaling has run away (late iterations, contacts pinned to a boundary).
-            let well_scaled = pd.fric.nt.ep <= EXPLICIT_EP && (!K::OBJ_SOC || pd.obj.nt.ep <= EXPLICIT_EP);
+            let well_scaled =
+                pd.fric.nt.ep <= EXPLICIT_EP && (!K::OBJ_SOC || pd.obj.nt.ep <= EXPLICIT_EP);
             let rr = match well_scaled.then(|| rows.cholesky_r(D + 1)).flatten() {
                 Some(r) => r,
                 None => match rows.qr_r(D + 1) {
