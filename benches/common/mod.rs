@@ -21,9 +21,23 @@ pub const SIZES: [usize; 8] = [5, 10, 20, 50, 100, 200, 500, 1000];
 /// Random problems per (model, M) in the objective comparison at M = 100.
 pub const RANDOM_PER_SET: usize = 4;
 
-/// fop settings of every benchmark: ε_rel = 1e-6, defaults otherwise.
+/// fop settings of every benchmark: ε_rel = 1e-6, the method of a `--method NAME` argument
+/// (default `auto`), defaults otherwise.
 pub fn fop_settings() -> Settings {
-    Settings::with_rel_tol(TOL)
+    Settings {
+        method: method(),
+        ..Settings::with_rel_tol(TOL)
+    }
+}
+
+/// The method of a `--method NAME` argument, `auto` without one.
+pub fn method() -> fop::Method {
+    let args: Vec<String> = std::env::args().collect();
+    args.iter()
+        .position(|a| a == "--method")
+        .and_then(|i| args.get(i + 1))
+        .map(|m| fop::Method::from_name(m).expect("--method: auto, primal-dual or barrier"))
+        .unwrap_or_default()
 }
 
 /// Cold-solves `p` with fop at 1e-6; the status and Newton steps.
