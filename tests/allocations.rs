@@ -28,6 +28,9 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// The tests share the global counter, so they take turns.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn count<R>(f: impl FnOnce() -> R) -> (usize, R) {
     let before = ALLOCS.load(Ordering::SeqCst);
     let r = f();
@@ -36,6 +39,7 @@ fn count<R>(f: impl FnOnce() -> R) -> (usize, R) {
 
 #[test]
 fn solves_and_updates_allocate_nothing() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let mut seen = [false; 3]; // cold optimal, warm optimal, infeasible
     let mut cases = corpus::load("grasp-point.jsonl");
     cases.extend(corpus::load("objectives-bounds.jsonl"));
@@ -89,4 +93,33 @@ fn solves_and_updates_allocate_nothing() {
         seen.iter().all(|s| *s),
         "not every kind of solve was exercised: {seen:?}"
     );
+}
+
+#[test]
+fn a_second_batch_allocates_nothing() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    use fop::batch::BatchSolver;
+    let problems: Vec<fop::Problem> = (0..2000)
+        .map(|i| fop_workspace::stress::problem(3, i))
+        .collect();
+    let batch = BatchSolver::new(Settings::with_rel_tol(1e-6), Some(2)).expect("settings");
+    let mut values = vec![0.0; problems.len()];
+    let run = |values: &mut [f64]| {
+        batch.solve_with(
+            values,
+            |i, p| p.clone_from(&problems[i]),
+            |_, r, v| *v = r.map_or(f64::NAN, |s| s.value),
+        )
+    };
+    // Warm-up: every workspace meets the largest problems.
+    run(&mut values);
+    run(&mut values);
+    let (n, _) = count(|| run(&mut values));
+    assert_eq!(
+        n,
+        0,
+        "a batch of {} problems allocated {n} times",
+        problems.len()
+    );
+    assert!(values.iter().filter(|v| v.is_finite()).count() > problems.len() / 2);
 }

@@ -36,6 +36,7 @@
 //! [`Solver::new`] allocates all storage. `solve`, `set_wrench`, `set_contact`, `set_mu` and
 //! `set_targets` never allocate.
 
+pub mod batch;
 mod dense;
 pub mod family;
 mod frame;

@@ -112,7 +112,7 @@ impl fmt::Display for Objective {
 }
 
 /// A force optimization problem.
-#[derive(Clone, Debug, PartialEq, Default)]
+#[derive(Debug, PartialEq, Default)]
 pub struct Problem {
     /// The contacts; at least one.
     pub contacts: Vec<Contact>,
@@ -120,6 +120,23 @@ pub struct Problem {
     pub wrench: [f64; 6],
     /// What to minimise.
     pub objective: Objective,
+}
+
+impl Clone for Problem {
+    fn clone(&self) -> Self {
+        Self {
+            contacts: self.contacts.clone(),
+            wrench: self.wrench,
+            objective: self.objective,
+        }
+    }
+
+    /// Reuses the contacts' buffer (the batch solver refills one problem per worker).
+    fn clone_from(&mut self, source: &Self) {
+        self.contacts.clone_from(&source.contacts);
+        self.wrench = source.wrench;
+        self.objective = source.objective;
+    }
 }
 
 /// Which field of the input is wrong.

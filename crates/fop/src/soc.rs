@@ -75,6 +75,9 @@ pub(crate) struct Nt<const N: usize> {
     pub u: SVector<f64, N>,
     /// e^θ = w̄₀ + ‖w̄₁‖ ≥ 1.
     pub ep: f64,
+    /// (η^k, e^{kθ}, e^{−kθ}) for k = 1, −1, 2, −2, computed once: every product with W^k
+    /// then costs two dot-product-sized passes.
+    pow: [(f64, f64, f64); 4],
 }
 
 impl<const N: usize> Nt<N> {
@@ -96,17 +99,26 @@ impl<const N: usize> Nt<N> {
         let b = body_norm(w);
         let mut u = SVector::zeros();
         if b > 0.0 {
+            let ib = 1.0 / b;
             for k in 1..N {
-                u[k] = w[k] / b;
+                u[k] = w[k] * ib;
             }
         } else if N > 1 {
             // θ = 0: W = ηI, for which any unit body direction serves.
             u[1] = 1.0;
         }
+        let ep = w[0] + b;
+        let (iep, ieta) = (1.0 / ep, 1.0 / eta);
         Self {
             eta,
             u,
-            ep: w[0] + b,
+            ep,
+            pow: [
+                (eta, ep, iep),
+                (ieta, iep, ep),
+                (eta * eta, ep * ep, iep * iep),
+                (ieta * ieta, iep * iep, ep * ep),
+            ],
         }
     }
 
@@ -136,26 +148,31 @@ impl<const N: usize> Nt<N> {
     /// W^k v for k ∈ {−2, −1, 1, 2}.
     #[inline(always)]
     pub fn power(&self, v: &SVector<f64, N>, k: i32) -> SVector<f64, N> {
-        self.power_unscaled(v, k) * self.eta.powi(k)
+        let (ek, fp, fm) = self.pow[match k {
+            1 => 0,
+            -1 => 1,
+            2 => 2,
+            _ => 3,
+        }];
+        self.rotate(v, fp, fm) * ek
     }
 
-    /// W̄^k v: e₊ ↦ e^{kθ}e₊, e₋ ↦ e^{−kθ}e₋, the body orthogonal to û fixed.
+    /// W̄^k v with fp = e^{kθ}, fm = e^{−kθ}: e₊ ↦ fp·e₊, e₋ ↦ fm·e₋, the body orthogonal to
+    /// û fixed. (û has a zero head, so t and the update are whole-vector operations.)
     #[inline(always)]
-    fn power_unscaled(&self, v: &SVector<f64, N>, k: i32) -> SVector<f64, N> {
-        let mut t = 0.0;
-        for j in 1..N {
-            t += self.u[j] * v[j];
-        }
+    fn rotate(&self, v: &SVector<f64, N>, fp: f64, fm: f64) -> SVector<f64, N> {
+        let t = self.u.dot(v);
         let (a, b) = (v[0] + t, v[0] - t);
-        let fp = self.ep.powi(k);
-        let fm = 1.0 / fp;
-        let mut out = *v;
-        out[0] = 0.5 * (fp * a + fm * b);
         let c = 0.5 * (fp * a - fm * b) - t;
-        for j in 1..N {
-            out[j] += c * self.u[j];
-        }
+        let mut out = v + self.u * c;
+        out[0] = 0.5 * (fp * a + fm * b);
         out
+    }
+
+    /// W̄^k v for any k (the scaling point is W̄e).
+    fn power_unscaled(&self, v: &SVector<f64, N>, k: i32) -> SVector<f64, N> {
+        let fp = self.ep.powi(k);
+        self.rotate(v, fp, 1.0 / fp)
     }
 
     /// W v.

@@ -129,29 +129,51 @@ pub struct Solution {
 
 impl Solution {
     pub(crate) fn new(dims: &[usize]) -> Self {
-        let mut offsets = Vec::with_capacity(dims.len() + 1);
-        let mut o = 0;
-        for d in dims {
-            offsets.push(o);
-            o += d;
-        }
-        offsets.push(o);
-        Self {
+        let mut sol = Self {
             status: Status::Unsolved,
             value: f64::INFINITY,
             lower_bound: 0.0,
             dual: [0.0; 6],
             cert: Certificate {
                 v: [0.0; 6],
-                upper_multipliers: vec![0.0; dims.len()],
-                lower_multipliers: vec![0.0; dims.len()],
+                upper_multipliers: Vec::new(),
+                lower_multipliers: Vec::new(),
             },
             steps: Steps::default(),
             warm_started: false,
-            forces: vec![0.0; o],
-            offsets,
-            global: vec![[0.0; 6]; dims.len()],
+            forces: Vec::new(),
+            offsets: Vec::new(),
+            global: Vec::new(),
+        };
+        sol.reset(dims.iter().copied());
+        sol
+    }
+
+    /// Sizes the buffers for contacts of dimensions `dims` (reusing their capacity) and
+    /// forgets the last answer.
+    pub(crate) fn reset(&mut self, dims: impl Iterator<Item = usize>) {
+        self.offsets.clear();
+        let mut o = 0;
+        for d in dims {
+            self.offsets.push(o);
+            o += d;
         }
+        let m = self.offsets.len();
+        self.offsets.push(o);
+        self.forces.clear();
+        self.forces.resize(o, 0.0);
+        self.global.clear();
+        self.global.resize(m, [0.0; 6]);
+        self.cert.upper_multipliers.clear();
+        self.cert.upper_multipliers.resize(m, 0.0);
+        self.cert.lower_multipliers.clear();
+        self.cert.lower_multipliers.resize(m, 0.0);
+        self.status = Status::Unsolved;
+        self.value = f64::INFINITY;
+        self.lower_bound = 0.0;
+        self.dual = [0.0; 6];
+        self.steps = Steps::default();
+        self.warm_started = false;
     }
 
     /// Number of contacts.

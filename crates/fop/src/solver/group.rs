@@ -82,6 +82,25 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         self.cones.len()
     }
 
+    /// Removes every contact, keeping the capacity.
+    pub fn clear(&mut self) {
+        self.cones.clear();
+        self.bounds.clear();
+        self.bounds_user.clear();
+        self.a_user.clear();
+        self.a.clear();
+        self.rot.clear();
+        self.pos.clear();
+        self.index.clear();
+        self.f.clear();
+        self.u.clear();
+        self.f_prev.clear();
+        self.u_slack_prev.clear();
+        self.factor.clear();
+        self.grad.clear();
+        self.pd.clear();
+    }
+
     #[allow(clippy::too_many_arguments)]
     pub fn push(
         &mut self,

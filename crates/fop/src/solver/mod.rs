@@ -128,64 +128,28 @@ pub struct Solver {
 impl Solver {
     /// Validates the problem and settings, builds frames, contact matrices and every buffer.
     pub fn new(problem: &Problem, settings: Settings) -> Result<Self, SetupError> {
+        let mut solver = Self::with_settings(settings)?;
+        solver.load(problem)?;
+        Ok(solver)
+    }
+
+    /// A solver with no problem yet ([`Solver::load`] gives it one): a workspace to reuse
+    /// across many problems, as the batch solver does.
+    pub fn with_settings(settings: Settings) -> Result<Self, SetupError> {
         settings.validate()?;
-        if problem.contacts.is_empty() {
-            return Err(SetupError::global(
-                Field::Contacts,
-                "at least one contact is required",
-            ));
-        }
-        validate_wrench(&problem.wrench)?;
-        let n_soft = problem.contacts.iter().filter(|c| c.is_soft()).count();
-        let mut point = Group::with_capacity(problem.contacts.len() - n_soft);
-        let mut soft = Group::with_capacity(n_soft);
-        let mut slots = Vec::with_capacity(problem.contacts.len());
-        let mut dims = Vec::with_capacity(problem.contacts.len());
-        for (i, c) in problem.contacts.iter().enumerate() {
-            validate_contact(i, c)?;
-            let r = contact_rotation(i, c)?;
-            let p = Vector3::from(c.position);
-            let max = c.max_normal.unwrap_or(f64::INFINITY);
-            let min = c.min_normal.unwrap_or(f64::NEG_INFINITY);
-            if let Some(g) = c.torsion {
-                slots.push((true, soft.len()));
-                soft.push(
-                    i,
-                    soft_cone(c.mu, g),
-                    r,
-                    p,
-                    contact_matrix::<4>(&r, &p),
-                    max,
-                    min,
-                );
-            } else {
-                slots.push((false, point.len()));
-                point.push(
-                    i,
-                    PointContact { mu: c.mu },
-                    r,
-                    p,
-                    contact_matrix::<3>(&r, &p),
-                    max,
-                    min,
-                );
-            }
-            dims.push(c.dim());
-        }
-        let has_min_bounds = problem.contacts.iter().any(|c| c.min_normal.is_some());
-        let mut solver = Self {
+        Ok(Self {
             settings,
-            objective: problem.objective,
-            degree: with_mode!(problem.objective, K => K::DEGREE),
-            point,
-            soft,
-            slots,
+            objective: Objective::MaxForce,
+            degree: 1,
+            point: Group::with_capacity(0),
+            soft: Group::with_capacity(0),
+            slots: Vec::new(),
             frame: Frame::new(&Vector3::zeros(), 1.0, &Matrix6::identity()),
-            w_user: Vector6::from(problem.wrench),
+            w_user: Vector6::zeros(),
             w: Vector6::zeros(),
             w_null: Vector6::zeros(),
             scale: 1.0,
-            has_min_bounds,
+            has_min_bounds: false,
             it: Iterate {
                 nu: Vector6::zeros(),
                 s: 0.0,
@@ -197,10 +161,73 @@ impl Solver {
             pd: PdGlobal::new(),
             pd_last: None,
             warm: None,
-            solution: Solution::new(&dims),
-        };
-        solver.rebuild_frame();
-        Ok(solver)
+            solution: Solution::new(&[]),
+        })
+    }
+
+    /// Replaces the whole problem (contacts, wrench, objective), reusing every buffer: once
+    /// the solver has held a problem with as many contacts of each kind, loading and solving
+    /// allocate nothing. The next solve is cold. On error the solver holds no problem.
+    pub fn load(&mut self, problem: &Problem) -> Result<(), SetupError> {
+        self.clear();
+        if problem.contacts.is_empty() {
+            return Err(SetupError::global(
+                Field::Contacts,
+                "at least one contact is required",
+            ));
+        }
+        validate_wrench(&problem.wrench)?;
+        for (i, c) in problem.contacts.iter().enumerate() {
+            validate_contact(i, c)?;
+            contact_rotation(i, c)?;
+        }
+        for (i, c) in problem.contacts.iter().enumerate() {
+            let r = contact_rotation(i, c)?;
+            let p = Vector3::from(c.position);
+            let max = c.max_normal.unwrap_or(f64::INFINITY);
+            let min = c.min_normal.unwrap_or(f64::NEG_INFINITY);
+            if let Some(g) = c.torsion {
+                self.slots.push((true, self.soft.len()));
+                self.soft.push(
+                    i,
+                    soft_cone(c.mu, g),
+                    r,
+                    p,
+                    contact_matrix::<4>(&r, &p),
+                    max,
+                    min,
+                );
+            } else {
+                self.slots.push((false, self.point.len()));
+                self.point.push(
+                    i,
+                    PointContact { mu: c.mu },
+                    r,
+                    p,
+                    contact_matrix::<3>(&r, &p),
+                    max,
+                    min,
+                );
+            }
+        }
+        self.solution
+            .reset(problem.contacts.iter().map(Contact::dim));
+        self.has_min_bounds = problem.contacts.iter().any(|c| c.min_normal.is_some());
+        self.objective = problem.objective;
+        self.degree = with_mode!(problem.objective, K => K::DEGREE);
+        self.w_user = Vector6::from(problem.wrench);
+        self.rebuild_frame();
+        Ok(())
+    }
+
+    /// Forgets the problem, keeping the buffers.
+    fn clear(&mut self) {
+        self.point.clear();
+        self.soft.clear();
+        self.slots.clear();
+        self.solution.reset(std::iter::empty());
+        self.warm = None;
+        self.contacts_changed = false;
     }
 
     /// The settings in force.
@@ -412,6 +439,11 @@ impl Solver {
     }
 
     fn solve_inner(&mut self, warm: bool) -> &Solution {
+        if self.slots.is_empty() {
+            // No problem loaded (a fresh `with_settings` workspace, or a failed `load`).
+            self.solution.status = Status::Unsolved;
+            return &self.solution;
+        }
         self.solution.steps = Steps::default();
         self.solution.warm_started = false;
         self.best_bound = 0.0;

@@ -999,6 +999,9 @@ impl Solver {
     /// The primal–dual method from cold. Status and, when certified, the answer in the
     /// solution and the groups' forces.
     pub(crate) fn primal_dual<K: Mode>(&mut self) -> Status {
+        // Nothing of an earlier solve may leak into this one.
+        self.pd = PdGlobal::new();
+        self.pd_last = None;
         self.point.pd_setup::<K>();
         self.soft.pd_setup::<K>();
         if !self.pd_initial::<K>() {
