@@ -6,6 +6,13 @@
 //! CRCs) and reported as complete, in progress, cut off (with the last good record's time) or
 //! corrupt (with the byte offset); only intact records are replayed.
 //!
+//! `--export FORMAT OUT` also writes what the log holds, one entry per logged solve:
+//! `csv` or `jsonl` (a table of time, session, status, value, lower bound, steps, solve time,
+//! wrench and per-contact forces; see `fopd::export::table`) or `ros2` (a ROS 2 MCAP bag with
+//! `geometry_msgs/msg/WrenchStamped`, `visualization_msgs/msg/MarkerArray` and `/tf`; see
+//! `fopd::export::ros2`). The export holds the logged values; the exit code is the replay's.
+//! A failed export exits 2.
+//!
 //! Exit codes, the first that applies:
 //! - 2: a file could not be read at all, or holds no fopd request, or the command line is bad;
 //! - 4: a file is corrupt (replayed up to the corruption);
@@ -16,7 +23,8 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use fopd::replay::{ReplayOptions, format_report, replay_files};
+use fopd::export::{ExportFormat, Exporter};
+use fopd::replay::{ReplayOptions, format_report, replay_files_with};
 
 /// Arguments of `fop replay`.
 #[derive(clap::Args, Debug)]
@@ -30,6 +38,9 @@ pub struct Args {
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Also write the logged solves to OUT as FORMAT: csv, jsonl or ros2 (a ROS 2 MCAP bag).
+    #[arg(long, num_args = 2, value_names = ["FORMAT", "OUT"])]
+    pub export: Option<Vec<String>>,
 }
 
 /// Runs `fop replay`.
@@ -38,13 +49,48 @@ pub fn run(args: Args) -> ExitCode {
         rel_tol: args.rel_tol,
         ..ReplayOptions::default()
     };
-    let report = match replay_files(&args.files, &opts) {
+    let mut exporter = match args.export.as_deref() {
+        None => None,
+        Some([format, out]) => {
+            let Some(f) = ExportFormat::from_name(format) else {
+                eprintln!("fop replay: unknown export format {format:?} (csv, jsonl or ros2)");
+                return ExitCode::from(2);
+            };
+            match Exporter::create(f, &PathBuf::from(out)) {
+                Ok(x) => Some(x),
+                Err(e) => {
+                    eprintln!("fop replay: {e}");
+                    return ExitCode::from(2);
+                }
+            }
+        }
+        Some(_) => unreachable!("clap takes exactly two values"),
+    };
+    let report = match replay_files_with(&args.files, &opts, exporter.as_mut()) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("fop replay: {e}");
             return ExitCode::from(2);
         }
     };
+    if let Some(x) = exporter {
+        match x.finish() {
+            Ok(s) => eprintln!(
+                "fop replay: exported {} solves to {}{}",
+                s.solves,
+                s.path.display(),
+                if s.messages > 0 {
+                    format!(" ({} ROS 2 messages)", s.messages)
+                } else {
+                    String::new()
+                }
+            ),
+            Err(e) => {
+                eprintln!("fop replay: {e}");
+                return ExitCode::from(2);
+            }
+        }
+    }
     if args.json {
         match serde_json::to_string_pretty(&report) {
             Ok(s) => println!("{s}"),

@@ -15,6 +15,7 @@
 pub mod client;
 pub mod config;
 pub mod demo;
+pub mod export;
 pub mod log;
 pub mod msg;
 pub mod replay;

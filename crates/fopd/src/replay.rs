@@ -9,6 +9,9 @@
 //! Files are read with [`crate::log::read`], which checks every length and CRC: each file is
 //! reported as complete, in progress, cut off (with the time of the last good record) or
 //! corrupt (with the byte offset), and only its intact part is replayed.
+//!
+//! [`replay_files_with`] also feeds an [`crate::export::Exporter`] (CSV, JSON Lines or a
+//! ROS 2 bag) with the logged records it reads.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -138,6 +141,9 @@ pub enum ReplayError {
     /// No fopd messages at all in an intact file.
     #[error("{0}: no fopd requests in this file")]
     Empty(PathBuf),
+    /// Writing the export failed.
+    #[error(transparent)]
+    Export(#[from] crate::export::ExportError),
 }
 
 fn decode<T: serde::de::DeserializeOwned>(
@@ -337,6 +343,16 @@ fn build(g: &crate::log::LogGrasp, q: &LogRequest) -> Result<fop::Solver, fop::S
 
 /// Replays the files in order (rotated files of one run: pass them oldest first).
 pub fn replay_files(paths: &[PathBuf], opts: &ReplayOptions) -> Result<ReplayReport, ReplayError> {
+    replay_files_with(paths, opts, None)
+}
+
+/// Like [`replay_files`], and hands every logged request with its logged response to
+/// `export` in log order (the exporter picks the solves; see [`crate::export`]).
+pub fn replay_files_with(
+    paths: &[PathBuf],
+    opts: &ReplayOptions,
+    mut export: Option<&mut crate::export::Exporter>,
+) -> Result<ReplayReport, ReplayError> {
     let mut rp = Replayer {
         opts: opts.clone(),
         sessions: HashMap::new(),
@@ -382,6 +398,9 @@ pub fn replay_files(paths: &[PathBuf], opts: &ReplayOptions) -> Result<ReplayRep
         }
         for q in &reqs {
             let r = by_id.get(&q.id).copied();
+            if let Some(x) = export.as_deref_mut() {
+                x.record(q, r)?;
+            }
             if !q.carried_over {
                 rp.report.requests += 1;
             }

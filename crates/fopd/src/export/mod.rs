@@ -1,0 +1,150 @@
+//! Exporting what an fopd log holds: `fop replay --export csv|jsonl|ros2 OUT LOG…`.
+//!
+//! The export is fed by the replay ([`crate::replay::replay_files_with`]) with every logged
+//! request and its logged response, in log order, so it sees exactly the intact records the
+//! replay checked. It writes the **logged** values, not the replayed ones.
+//!
+//! A *solve* is a register or solve request whose logged response has code `ok` (the solver
+//! ran): one row, or one set of ROS 2 messages, per solve. Rejected requests, unregisters and
+//! the registrations a rotated file repeats (`carried_over`) are not solves. A solve's contact
+//! forces are exported only when they hold the object ([`held_forces`]).
+//!
+//! | format | what |
+//! |---|---|
+//! | `csv` | one row per solve, a header of named columns ([`table`]) |
+//! | `jsonl` | one JSON object per solve with the same names ([`table`]) |
+//! | `ros2` | a ROS 2 MCAP bag: profile `ros2`, `ros2msg` schemas, CDR messages ([`ros2`]) |
+
+pub mod ros2;
+pub mod ros2_msgs;
+pub mod table;
+
+use std::path::{Path, PathBuf};
+
+use crate::log::{LogRequest, LogResponse};
+
+/// What to write.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ExportFormat {
+    /// Comma-separated values with a header line.
+    Csv,
+    /// JSON Lines.
+    Jsonl,
+    /// A ROS 2 MCAP bag.
+    Ros2,
+}
+
+impl ExportFormat {
+    /// Parses `csv`, `jsonl` or `ros2`.
+    pub fn from_name(s: &str) -> Option<ExportFormat> {
+        match s {
+            "csv" => Some(ExportFormat::Csv),
+            "jsonl" => Some(ExportFormat::Jsonl),
+            "ros2" => Some(ExportFormat::Ros2),
+            _ => None,
+        }
+    }
+}
+
+/// An export failure, naming the output file.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    /// Writing the output failed.
+    #[error("export to {path}: {source}")]
+    Io {
+        /// Output file.
+        path: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// Writing the MCAP bag failed.
+    #[error("export to {path}: {source}")]
+    Mcap {
+        /// Output file.
+        path: PathBuf,
+        /// Cause.
+        source: mcap::McapError,
+    },
+}
+
+/// What an export wrote.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct ExportSummary {
+    /// The output file.
+    pub path: PathBuf,
+    /// Solves exported (rows, or solves in the bag).
+    pub solves: u64,
+    /// Messages written (ROS 2 bags only; 0 for tables).
+    pub messages: u64,
+}
+
+/// One logged solve: the request and its `ok` response.
+pub struct Solve<'a> {
+    /// The request (register or solve).
+    pub request: &'a LogRequest,
+    /// Its logged response.
+    pub response: &'a LogResponse,
+}
+
+/// The logged request/response pair as a solve, if it is one (see the module docs).
+pub fn as_solve<'a>(q: &'a LogRequest, r: Option<&'a LogResponse>) -> Option<Solve<'a>> {
+    let r = r?;
+    let solving = matches!(q.kind.as_str(), "register" | "solve");
+    (solving && !q.carried_over && r.code == "ok").then_some(Solve {
+        request: q,
+        response: r,
+    })
+}
+
+/// The contact forces of a logged response that hold the object: all of them when the
+/// logged `f_max` is finite, none otherwise (the daemon sends the solver's last iterate with
+/// an infeasible answer and marks it with `f_max` = NaN).
+pub fn held_forces(r: &LogResponse) -> Vec<[f64; 6]> {
+    if r.f_max.0.is_finite() {
+        r.forces.iter().map(|f| f.map(|n| n.0)).collect()
+    } else {
+        Vec::new()
+    }
+}
+
+/// An export in progress.
+pub enum Exporter {
+    /// CSV or JSON Lines.
+    Table(table::TableExport),
+    /// A ROS 2 bag.
+    Ros2(Box<ros2::Ros2Export>),
+}
+
+impl Exporter {
+    /// Creates the output file.
+    pub fn create(format: ExportFormat, path: &Path) -> Result<Exporter, ExportError> {
+        Ok(match format {
+            ExportFormat::Csv => Exporter::Table(table::TableExport::create(path, true)?),
+            ExportFormat::Jsonl => Exporter::Table(table::TableExport::create(path, false)?),
+            ExportFormat::Ros2 => Exporter::Ros2(Box::new(ros2::Ros2Export::create(path)?)),
+        })
+    }
+
+    /// Takes one logged request and its logged response (if any), in log order.
+    pub fn record(&mut self, q: &LogRequest, r: Option<&LogResponse>) -> Result<(), ExportError> {
+        match self {
+            Exporter::Table(t) => t.record(q, r),
+            Exporter::Ros2(b) => b.record(q, r),
+        }
+    }
+
+    /// Writes everything out and closes the file.
+    pub fn finish(self) -> Result<ExportSummary, ExportError> {
+        match self {
+            Exporter::Table(t) => t.finish(),
+            Exporter::Ros2(b) => b.finish(),
+        }
+    }
+}
+
+fn io_error(path: &Path) -> impl Fn(std::io::Error) -> ExportError + '_ {
+    move |source| ExportError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
