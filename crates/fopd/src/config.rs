@@ -79,6 +79,12 @@ pub struct Config {
     pub server_cpu: Option<usize>,
     /// Pin the MCAP writer thread to this CPU.
     pub writer_cpu: Option<usize>,
+    /// Serve the log's topics live over the Foxglove WebSocket protocol on this port
+    /// (0 picks a free port); off if `None`. Fed by the MCAP writer thread, so it needs
+    /// logging on (see `fopd::live`).
+    pub foxglove_ws: Option<u16>,
+    /// Address the live Foxglove server binds to: loopback unless you mean otherwise.
+    pub foxglove_host: String,
 }
 
 impl Default for Config {
@@ -99,6 +105,8 @@ impl Default for Config {
             scene_period_ms: 20,
             server_cpu: None,
             writer_cpu: None,
+            foxglove_ws: None,
+            foxglove_host: "127.0.0.1".to_string(),
         }
     }
 }
@@ -187,6 +195,15 @@ impl Config {
         }
         if self.max_file_bytes < 16 * 1024 {
             return bad("max_file_bytes", "must be at least 16384");
+        }
+        if self.foxglove_ws.is_some() && self.log_dir.is_none() {
+            return bad(
+                "foxglove_ws",
+                "needs logging on (the MCAP writer thread feeds the live view); set log_dir",
+            );
+        }
+        if self.foxglove_host.is_empty() {
+            return bad("foxglove_host", "must not be empty");
         }
         Ok(())
     }
@@ -283,6 +300,7 @@ mod tests {
         let all = toml::to_string(&Config {
             server_cpu: Some(0),
             writer_cpu: Some(0),
+            foxglove_ws: Some(8765),
             ..Config::default()
         })
         .unwrap();

@@ -16,6 +16,7 @@ pub mod client;
 pub mod config;
 pub mod demo;
 pub mod export;
+pub mod live;
 pub mod log;
 pub mod msg;
 pub mod replay;

@@ -91,6 +91,10 @@ struct RunArgs {
     server_cpu: Option<usize>,
     #[arg(long, help = dflt("Pin the MCAP writer thread to this CPU", "not pinned"))]
     writer_cpu: Option<usize>,
+    #[arg(long, value_name = "PORT", help = dflt("Serve the log's topics live over the Foxglove WebSocket protocol on this port (0 = a free port); fed by the MCAP writer, never by the server thread", "off"))]
+    foxglove_ws: Option<u16>,
+    #[arg(long, help = dflt("Address of the live Foxglove server", defaults().foxglove_host))]
+    foxglove_host: Option<String>,
 }
 
 #[derive(Args)]
@@ -188,6 +192,12 @@ fn build_config(a: &RunArgs) -> Result<Config, String> {
     if a.writer_cpu.is_some() {
         cfg.writer_cpu = a.writer_cpu;
     }
+    if a.foxglove_ws.is_some() {
+        cfg.foxglove_ws = a.foxglove_ws;
+    }
+    if let Some(v) = &a.foxglove_host {
+        cfg.foxglove_host = v.clone();
+    }
     cfg.validate().map_err(|e| e.to_string())?;
     Ok(cfg)
 }
@@ -200,8 +210,16 @@ fn run(a: &RunArgs) -> Result<ExitCode, String> {
     let mut daemon = fopd::Daemon::new(cfg.clone()).map_err(|e| e.to_string())?;
     let (tx, rx) = std::sync::mpsc::channel();
     daemon.notify_ready(tx);
+    let live_port = daemon.live_port();
     let printer = std::thread::spawn(move || {
         if let Ok(Ok(_)) = rx.recv() {
+            if cfg.foxglove_ws.is_some() {
+                eprintln!(
+                    "fopd: live Foxglove view on ws://{}:{}",
+                    cfg.foxglove_host,
+                    live_port.load(std::sync::atomic::Ordering::Acquire)
+                );
+            }
             eprintln!(
                 "fopd: serving {} ({:?} mode), log dir {}",
                 cfg.rpc_service(),

@@ -76,6 +76,9 @@ pub enum ServerError {
     /// Bad configuration.
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
+    /// The live Foxglove view could not start.
+    #[error(transparent)]
+    Live(#[from] crate::live::LiveError),
     /// Another live daemon serves the service.
     #[error(
         "service {service} is already served by a running fopd (pid {pid}); stop it or choose another --service"
@@ -105,6 +108,18 @@ pub struct RunSummary {
     pub clients_reaped: u64,
     /// Logging summary (files, records written, records dropped).
     pub log: Option<LogSummary>,
+    /// The live Foxglove view, if it was on.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub live: Option<LiveSummary>,
+}
+
+/// What the live Foxglove view did.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct LiveSummary {
+    /// The port it served.
+    pub port: u16,
+    /// Messages it dropped because it was behind (the log lost none of them).
+    pub dropped: u64,
 }
 
 /// Stops a running daemon from another thread.
@@ -193,6 +208,7 @@ pub struct Daemon {
     stop: StopHandle,
     ready: Option<std::sync::mpsc::Sender<Result<Vec<PathBuf>, String>>>,
     opener: Option<crate::log::Opener>,
+    live_port: Arc<std::sync::atomic::AtomicU32>,
 }
 
 impl Daemon {
@@ -204,7 +220,14 @@ impl Daemon {
             stop: StopHandle::default(),
             ready: None,
             opener: None,
+            live_port: Arc::default(),
         })
+    }
+
+    /// The port of the live Foxglove view once the daemon is ready (0 before, or when
+    /// `foxglove_ws` is off); with `foxglove_ws = Some(0)` this is the port that was picked.
+    pub fn live_port(&self) -> Arc<std::sync::atomic::AtomicU32> {
+        self.live_port.clone()
     }
 
     /// Replaces how log files are opened (fault injection: a test passes an opener whose
@@ -308,11 +331,21 @@ impl Daemon {
             ServerMode::Busy => None,
         };
 
+        // The live view is started before the writer that feeds it, and stopped after it.
+        let live = match cfg.foxglove_ws {
+            Some(port) => {
+                let v = crate::live::LiveView::start(&cfg.foxglove_host, port)?;
+                self.live_port.store(u32::from(v.port()), Ordering::Release);
+                Some(v)
+            }
+            None => None,
+        };
         let log = match &cfg.log_dir {
-            Some(dir) => Some(LogWriter::start_with(
+            Some(dir) => Some(LogWriter::start_full(
                 &cfg,
                 dir,
                 self.opener.take().unwrap_or_else(crate::log::file_opener),
+                live.as_ref().map(|v| v.feed()),
             )?),
             None => None,
         };
@@ -418,6 +451,13 @@ impl Daemon {
         drop(core);
         if let Some(log) = log {
             summary.log = Some(log.finish());
+        }
+        if let Some(v) = live {
+            summary.live = Some(LiveSummary {
+                port: v.port(),
+                dropped: v.feed().dropped(),
+            });
+            v.stop();
         }
         result.map(|()| summary)
     }

@@ -36,6 +36,7 @@ use super::record::{LogRequest, Record, log_request, log_response};
 use super::schema::{STATS_SCHEMA, request_schema, response_schema};
 use super::{LogError, TOPIC_REQUEST, TOPIC_RESPONSE, TOPIC_SCENE, TOPIC_STATS, TOPIC_TF};
 use crate::config::Config;
+use crate::live::{LiveFeed, LiveTopic};
 use crate::msg::{self, Code, ContactMsg, kind};
 
 /// Where the writer's bytes go: a file, or in tests a sink that fails like a full disk.
@@ -224,6 +225,17 @@ impl LogWriter {
 
     /// Like [`start`](Self::start), opening files with `opener`.
     pub fn start_with(cfg: &Config, dir: &Path, opener: Opener) -> Result<LogWriter, LogError> {
+        Self::start_full(cfg, dir, opener, None)
+    }
+
+    /// Like [`start_with`](Self::start_with), and offers every encoded message to the live
+    /// Foxglove view `live` as well (without ever waiting for it; see [`crate::live`]).
+    pub fn start_full(
+        cfg: &Config,
+        dir: &Path,
+        opener: Opener,
+        live: Option<LiveFeed>,
+    ) -> Result<LogWriter, LogError> {
         std::fs::create_dir_all(dir).map_err(|source| LogError::Io {
             path: dir.to_path_buf(),
             source,
@@ -257,6 +269,7 @@ impl LogWriter {
             failing: false,
             retry_at: Instant::now(),
             sessions: HashMap::new(),
+            live,
         };
         // The first file must open (a read-only directory is a setup error); a write error,
         // even into the first file, is counted and retried like any later one.
@@ -433,6 +446,13 @@ impl McapFile {
     }
 }
 
+/// One encoded message of a record.
+struct Encoded {
+    topic: LiveTopic,
+    t_ns: u64,
+    data: Vec<u8>,
+}
+
 struct Session {
     register: LogRequest,
     contacts: Vec<ContactMsg>,
@@ -458,6 +478,8 @@ struct WriterState {
     failing: bool,
     retry_at: Instant,
     sessions: HashMap<u64, Session>,
+    /// The live Foxglove view, if `--foxglove-ws` is on.
+    live: Option<LiveFeed>,
 }
 
 fn now_ns() -> u64 {
@@ -647,37 +669,46 @@ impl WriterState {
         }
         let req = log_request(rec, &self.cfg);
         self.track(rec, &req);
+        let messages = self.encode(rec, &req);
         if self.file.is_none() {
             self.dropped_write += 1;
-            return;
-        }
-        match self.try_write(rec, &req) {
-            Ok(()) => {
-                self.records += 1;
-                if let Some(f) = self.file.as_mut() {
-                    f.unflushed += 1;
+        } else {
+            match self.try_write(&messages) {
+                Ok(()) => {
+                    self.records += 1;
+                    if let Some(f) = self.file.as_mut() {
+                        f.unflushed += 1;
+                    }
+                }
+                Err(e) => {
+                    self.dropped_write += 1;
+                    self.fail(&e);
                 }
             }
-            Err(e) => {
-                self.dropped_write += 1;
-                self.fail(&e);
+        }
+        // The live view gets the record whatever became of the file.
+        if let Some(live) = &self.live {
+            for m in messages {
+                live.offer(m.topic, m.t_ns, m.data);
             }
         }
     }
 
-    fn try_write(&mut self, rec: &Record, req: &LogRequest) -> Result<(), LogError> {
+    /// The messages of one record: request, response, and (throttled per session) the
+    /// transform and the scene.
+    fn encode(&mut self, rec: &Record, req: &LogRequest) -> Vec<Encoded> {
         let resp = log_response(rec);
-        let f = self.file.as_mut().expect("file open");
-        f.write(
-            f.ch_request,
-            rec.t_ns,
-            &serde_json::to_vec(req).expect("serializes"),
-        )?;
-        f.write(
-            f.ch_response,
-            rec.t_ns + rec.handle_ns,
-            &serde_json::to_vec(&resp).expect("serializes"),
-        )?;
+        let mut out = Vec::with_capacity(4);
+        out.push(Encoded {
+            topic: LiveTopic::Request,
+            t_ns: rec.t_ns,
+            data: serde_json::to_vec(req).expect("serializes"),
+        });
+        out.push(Encoded {
+            topic: LiveTopic::Response,
+            t_ns: rec.t_ns + rec.handle_ns,
+            data: serde_json::to_vec(&resp).expect("serializes"),
+        });
         let ok = rec.response.code() == Some(Code::Ok);
         if ok
             && rec.request.kind != kind::UNREGISTER
@@ -687,17 +718,37 @@ impl WriterState {
             if s.last_scene_ns == 0 || rec.t_ns >= s.last_scene_ns + period {
                 s.last_scene_ns = rec.t_ns;
                 let session = rec.response.session;
-                let tf = foxglove::transform(session, rec.t_ns, s.pose);
-                f.write(f.ch_tf, rec.t_ns, &tf)?;
-                let scene = foxglove::scene(
-                    session,
-                    rec.t_ns,
-                    &s.contacts,
-                    rec.response.force_slice(),
-                    s.object_size,
-                );
-                f.write(f.ch_scene, rec.t_ns, &scene)?;
+                out.push(Encoded {
+                    topic: LiveTopic::Transform,
+                    t_ns: rec.t_ns,
+                    data: foxglove::transform(session, rec.t_ns, s.pose),
+                });
+                out.push(Encoded {
+                    topic: LiveTopic::Scene,
+                    t_ns: rec.t_ns,
+                    data: foxglove::scene(
+                        session,
+                        rec.t_ns,
+                        &s.contacts,
+                        rec.response.force_slice(),
+                        s.object_size,
+                    ),
+                });
             }
+        }
+        out
+    }
+
+    fn try_write(&mut self, messages: &[Encoded]) -> Result<(), LogError> {
+        let f = self.file.as_mut().expect("file open");
+        for m in messages {
+            let channel = match m.topic {
+                LiveTopic::Request => f.ch_request,
+                LiveTopic::Response => f.ch_response,
+                LiveTopic::Transform => f.ch_tf,
+                LiveTopic::Scene => f.ch_scene,
+            };
+            f.write(channel, m.t_ns, &m.data)?;
         }
         Ok(())
     }
