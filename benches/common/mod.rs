@@ -1,5 +1,5 @@
 //! Problem sets shared by the criterion benchmark (`benches/solver.rs`) and the reproducible
-//! report (`examples/bench_report.rs`): the M = 5 corpus problems, seeded random feasible
+//! report (`examples/measure/bench_report.rs`): the M = 5 corpus problems, seeded random feasible
 //! grasps, and the dense KKT system of a solved problem.
 #![allow(dead_code)]
 

@@ -1,4 +1,5 @@
-//! Debug: solve line N of a corpus.
+//! Debug: solve line N of a corpus (a measurement tool; see `examples/one_grasp.rs` for a
+//! usage example).
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let cases = fop_workspace::corpus::load(&args[1]);

@@ -11,7 +11,7 @@
 //! batch (a batch repeats the whole problem set for at least `--batch-ms`), timed with
 //! `std::time::Instant`; the median keeps the figures stable on a shared, noisy machine.
 
-#[path = "../benches/common/mod.rs"]
+#[path = "../../benches/common/mod.rs"]
 mod common;
 
 use std::hint::black_box;
