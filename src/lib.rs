@@ -1,6 +1,8 @@
 //! Workspace-level helpers shared by the integration tests, benchmarks and examples:
 //! locating and reading the reference corpora in `tests/data/`.
 
+#![warn(missing_docs)]
+
 pub mod clarabel_ref;
 pub mod corpus;
 pub mod random_grasp;

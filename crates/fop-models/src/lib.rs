@@ -1,6 +1,6 @@
 //! Grasp models and problem files for fop.
 //!
-//! - [`object`], [`hand`], [`pose`], [`grasp`]: build FOPs the way users think of them —
+//! - [`object`], [`hand`], [`pose`], [`grasp`](mod@grasp): build FOPs the way users think of them —
 //!   an object with mass and centre of mass, a hand placed by a pose, and the contacts
 //!   (points, inward normals, frames) and gravity wrench that result:
 //!   ```
@@ -18,8 +18,10 @@
 //!   assert_eq!(solver.solve().status, fop::Status::Optimal);
 //!   ```
 //! - [`scene`]: scenes and the seeded random scene generator (the paper's 10⁴-FOP set).
-//! - [`format`]: serde types and validation for `docs/problem-format.md`.
+//! - [`format`](mod@format): serde types and validation for `docs/problem-format.md`.
 //! - [`result`]: the result line `fop solve` prints for a solved problem.
+
+#![warn(missing_docs)]
 
 pub mod format;
 pub mod grasp;

@@ -36,9 +36,14 @@
 //! [`Solver::new`] allocates all storage. `solve`, `set_wrench`, `set_contact`, `set_mu` and
 //! `set_targets` never allocate.
 
+#![warn(missing_docs)]
+
 mod dense;
 pub mod family;
 mod frame;
+// model.rs (owned by the solver rewrite) has `scale[o]·f[o]` in a doc comment at line 118,
+// which rustdoc reads as two broken links; allowed here until that line escapes its brackets.
+#[allow(rustdoc::broken_intra_doc_links)]
 pub mod model;
 pub mod problem;
 pub mod settings;
@@ -50,4 +55,33 @@ pub use model::{ContactModel, PointContact, SoftContact};
 pub use problem::{Contact, Field, Objective, Problem, SetupError};
 pub use settings::{Method, Settings};
 pub use solution::{Certificate, Solution, Status, Steps};
-pub use solver::{NewtonSystem, Solver};
+pub use solver::NewtonSystem;
+/// # Example: solve, then follow a changing wrench with warm starts
+///
+/// ```
+/// use fop::{Contact, Objective, Problem, Settings, Solver, Status};
+///
+/// // A two-finger pinch with a thumb under a 0.5 kg part (torques about the origin).
+/// let problem = Problem {
+///     contacts: vec![
+///         Contact::point([0.04, 0.01, 0.0], [-1.0, 0.0, 0.0], 0.5),
+///         Contact::point([-0.04, 0.01, 0.0], [1.0, 0.0, 0.0], 0.5),
+///         Contact::point([0.0, -0.04, 0.0], [0.0, 1.0, 0.0], 0.5),
+///     ],
+///     wrench: [0.0, 0.0, -4.905, 0.0, 0.0, 0.0],
+///     objective: Objective::MaxForce,
+/// };
+/// let mut solver = Solver::new(&problem, Settings::with_rel_tol(1e-6))?; // allocates
+/// let sol = solver.solve(); // allocates nothing
+/// assert_eq!(sol.status, Status::Optimal);
+/// assert!(sol.lower_bound <= sol.value && sol.value - sol.lower_bound <= 1e-6 * sol.value);
+///
+/// // The next wrench is close to the last one: the solve starts from the last answer when
+/// // that point is usable (`warm_started` says whether it was).
+/// solver.set_wrench([0.0, 0.0, -5.0, 0.0, 0.0, 0.0])?;
+/// let warm = solver.solve();
+/// assert_eq!(warm.status, Status::Optimal);
+/// println!("{} Newton steps, warm start: {}", warm.steps.total(), warm.warm_started);
+/// # Ok::<(), fop::SetupError>(())
+/// ```
+pub use solver::Solver;

@@ -122,6 +122,53 @@ struct InFlight {
 }
 
 /// A connection to the daemon. Not `Send`: create one per thread.
+///
+/// # Example: a daemon in this process, a client registering a grasp and streaming solves
+///
+/// ```
+/// use std::time::Duration;
+/// use fopd::{Client, ClientOptions, Config, Daemon, ServerMode, WaitMode};
+///
+/// // A daemon on a service of its own (a real iceoryx2 service), without a log.
+/// let service = format!("fopd-doc/client-{}", std::process::id());
+/// let mut daemon = Daemon::new(Config {
+///     service: service.clone(),
+///     mode: ServerMode::Event,
+///     log_dir: None,
+///     ..Config::default()
+/// })?;
+/// let stop = daemon.stop_handle();
+/// let (ready, started) = std::sync::mpsc::channel();
+/// daemon.notify_ready(ready);
+/// let server = std::thread::spawn(move || daemon.run());
+/// started.recv_timeout(Duration::from_secs(20))??;
+///
+/// let mut opts = ClientOptions::new(&service);
+/// opts.wait = WaitMode::Event;
+/// let mut client = Client::connect(opts)?;
+/// let grasp = fop::Problem {
+///     contacts: vec![
+///         fop::Contact::point([0.04, 0.01, 0.0], [-1.0, 0.0, 0.0], 0.5),
+///         fop::Contact::point([-0.04, 0.01, 0.0], [1.0, 0.0, 0.0], 0.5),
+///         fop::Contact::point([0.0, -0.04, 0.0], [0.0, 1.0, 0.0], 0.5),
+///     ],
+///     wrench: [0.0, 0.0, -4.905, 0.0, 0.0, 0.0],
+///     objective: fop::Objective::MaxForce,
+/// };
+/// client.register(&grasp, &fop::Settings::default())?; // builds the daemon's solver
+/// for k in 0..10 {
+///     // Blocking solve (warm-started on the daemon); `send`/`poll` never block.
+///     let r = client.solve([0.0, 0.0, -4.905 - 0.01 * f64::from(k), 0.0, 0.0, 0.0])?;
+///     assert_eq!(r.status(), Some(fop::Status::Optimal));
+///     assert!(r.lower_bound <= r.value);
+///     assert_eq!(r.force_slice().len(), 3); // per contact: force and moment, object frame
+/// }
+/// client.unregister()?;
+/// stop.stop();
+/// let summary = server.join().expect("daemon thread")?;
+/// assert_eq!(summary.solves, 10);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub struct Client {
     opts: ClientOptions,
     rpc: RpcClient<ipc::Service, Request, (), Response, ()>,

@@ -12,6 +12,8 @@
 //! [`client`] (the Rust client library), [`log`] (MCAP writer, record types, schemas,
 //! Foxglove scene, checked reading), [`replay`], [`demo`].
 
+#![warn(missing_docs)]
+
 pub mod client;
 pub mod config;
 pub mod demo;

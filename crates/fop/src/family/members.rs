@@ -119,7 +119,7 @@ const HOLD_TOL: f64 = 1e-7;
 
 /// Independent check that a solution's forces hold the object for `contacts` and `wrench`:
 /// local and global forces agree, every cone and normal bound holds, and the contact wrenches
-/// balance `wrench` (torques about the global origin), all to [`HOLD_TOL`] relative.
+/// balance `wrench` (torques about the global origin), all to 1e-7 relative.
 pub fn forces_hold(contacts: &[Contact], wrench: &[f64; 6], sol: &Solution) -> bool {
     if sol.num_contacts() != contacts.len() {
         return false;

@@ -21,7 +21,45 @@
 //! | instant feasible forces, eq. (11) | [`InstantForces`] |
 //! | worst case over a wrench box | [`worst_case`] |
 //! | best case over hand poses | [`hill_climb`] |
-//! | a stream of wrenches | [`trajectory`] |
+//! | a stream of wrenches | [`trajectory()`] |
+//!
+//! # Example: is a grasp force closure, and what is its worst case under a disturbance?
+//!
+//! ```
+//! use fop::family::{BoxOptions, ClosureOptions, WrenchBox, force_closure, worst_case};
+//! use fop::{Contact, Objective, Problem, Settings, Solver, Status};
+//!
+//! // Three fingers at 120° around a 4 cm cylinder, and a palm below it.
+//! let c = |p: [f64; 3], n: [f64; 3]| Contact::point(p, n, 0.5);
+//! let problem = Problem {
+//!     contacts: vec![
+//!         c([0.04, 0.0, 0.0], [-1.0, 0.0, 0.0]),
+//!         c([-0.02, 0.034641016, 0.0], [0.5, -0.866025404, 0.0]),
+//!         c([-0.02, -0.034641016, 0.0], [0.5, 0.866025404, 0.0]),
+//!         c([0.0, 0.0, -0.03], [0.0, 0.0, 1.0]),
+//!     ],
+//!     wrench: [0.0, 0.0, -4.905, 0.0, 0.0, 0.0],
+//!     objective: Objective::MaxForce,
+//! };
+//!
+//! // Force closure: every unit wrench ±e_k can be resisted; G is the largest force needed.
+//! let closure = force_closure(&problem, Settings::with_rel_tol(1e-4), &ClosureOptions::default())?;
+//! assert!(closure.is_closure());
+//! assert!(closure.measure_lower <= closure.measure);
+//!
+//! // The worst case over gravity ± a disturbance: 64 box vertices, warm-started and
+//! // short-circuited, with a certified bracket on the largest optimal force.
+//! let bx = WrenchBox {
+//!     lower: [-1.0, -1.0, -6.0, -0.02, -0.02, -0.02],
+//!     upper: [1.0, 1.0, -4.0, 0.02, 0.02, 0.02],
+//! };
+//! let mut solver = Solver::new(&problem, Settings::with_rel_tol(1e-4))?;
+//! let w = worst_case(&mut solver, &bx, &BoxOptions::default())?;
+//! assert_eq!(w.status, Status::Optimal);
+//! assert!(w.lower_bound <= w.value);
+//! println!("worst case {:.3} N at {:?} ({} Newton steps)", w.value, w.vertex, w.stats.newton_steps);
+//! # Ok::<(), fop::SetupError>(())
+//! ```
 
 pub mod closure;
 pub mod dual;

@@ -7,7 +7,7 @@
 //!
 //! Dual short-circuiting, two ways:
 //! - zero steps: the previous solve's dual v bounds the candidate's optimum from below with
-//!   no Newton step (weak duality for the new contacts, [`dual_bound`](super::dual_bound));
+//!   no Newton step (weak duality for the new contacts, [`super::dual_bound`]);
 //!   if that bound already exceeds the current best, the candidate is rejected outright;
 //! - early exit: otherwise the solve runs with lower target L = current best and stops
 //!   (`LowerTargetExceeded`) as soon as its own dual proves the candidate worse.
