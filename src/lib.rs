@@ -18,3 +18,9 @@ pub fn arg<T: std::str::FromStr>(name: &str, default: T) -> T {
         .and_then(|v| v.parse().ok())
         .unwrap_or(default)
 }
+
+/// The README's Rust example, compiled and run by `cargo test` as a doctest (the other code
+/// blocks of the README are shell commands and are not run).
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;

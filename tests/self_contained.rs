@@ -59,3 +59,57 @@ fn the_corpora_ship_with_the_repository() {
         assert!(text.lines().count() >= 10, "tests/data/{name} is too short");
     }
 }
+
+/// The README opens with the two commands, one per line, in a fenced block.
+#[test]
+fn the_readme_opens_with_the_two_commands() {
+    let readme =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+    let lines: Vec<&str> = readme.lines().take(4).collect();
+    assert_eq!(
+        lines,
+        [
+            "```sh",
+            "cargo run --release -p fopd -- demo",
+            "cargo test --workspace --release",
+            "```"
+        ]
+    );
+}
+
+/// Every repository path the README names (in its commands and its text) exists in the
+/// clone; a `*` in a name matches at least one file.
+#[test]
+fn every_path_the_readme_names_exists() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let prefixes = [
+        "examples/",
+        "tests/data",
+        "docs/",
+        "scripts/",
+        "crates/",
+        ".ci/",
+    ];
+    let mut checked = 0;
+    for word in readme.split(|c: char| c.is_whitespace() || "`()[]|,;:".contains(c)) {
+        let word = word.trim_end_matches('.');
+        if !prefixes.iter().any(|p| word.starts_with(p)) {
+            continue;
+        }
+        checked += 1;
+        if let Some((dir, pattern)) = word.rsplit_once("/*") {
+            let found = std::fs::read_dir(root.join(dir))
+                .unwrap_or_else(|e| panic!("README names {word}: {e}"))
+                .flatten()
+                .any(|e| e.file_name().to_string_lossy().ends_with(pattern));
+            assert!(found, "README names {word}, which matches no file");
+        } else {
+            assert!(
+                root.join(word).exists(),
+                "README names {word}, which is not in the clone"
+            );
+        }
+    }
+    assert!(checked >= 20, "only {checked} paths found in the README");
+}
