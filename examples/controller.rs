@@ -109,14 +109,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     client.unregister()?;
     if let Some((stop, thread)) = own {
         stop.stop();
-        if let Ok(Ok(summary)) = thread.join() {
-            if let Some(log) = summary.log {
-                for f in log.files {
-                    println!(
-                        "log: {} (try `fop replay --export csv solves.csv` on it)",
-                        f.display()
-                    );
-                }
+        if let Ok(Ok(summary)) = thread.join()
+            && let Some(log) = summary.log
+        {
+            for f in log.files {
+                println!(
+                    "log: {} (try `fop replay --export csv solves.csv` on it)",
+                    f.display()
+                );
             }
         }
     }

@@ -179,7 +179,8 @@ fn the_example_problems_are_all_there() {
 #[test]
 fn every_example_problem_meets_its_reference() {
     let all = entries();
-    assert!(all.len() >= EXPECTED.len() + 1, "{} problems", all.len());
+    // closure.jsonl holds two problems.
+    assert!(all.len() > EXPECTED.len(), "{} problems", all.len());
     for (file, line, p, reference) in &all {
         let tag = format!("{file}:{line} {}", p.name.as_deref().unwrap_or(""));
         let problem = p.to_problem();

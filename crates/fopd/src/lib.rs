@@ -10,7 +10,9 @@
 //!
 //! Modules: [`msg`] (wire types and byte layout), [`config`], [`server`] (the daemon),
 //! [`client`] (the Rust client library), [`log`] (MCAP writer, record types, schemas,
-//! Foxglove scene, checked reading), [`replay`], [`demo`].
+//! Foxglove scene, checked reading), [`live`] (the log's topics live over the Foxglove
+//! WebSocket protocol, fed by the writer thread), [`replay`], [`export`] (CSV, JSON Lines and
+//! ROS 2 bags of a log's solves), [`demo`].
 
 #![warn(missing_docs)]
 

@@ -21,6 +21,10 @@
 //! errors are reported on stderr at once (see [`writer`]). The counts are written to
 //! `/fopd/stats`, to the file's `fopd` metadata record and returned in [`LogSummary`].
 //!
+//! With `foxglove_ws` set, the writer also offers every encoded request, response, transform
+//! and scene message to the live Foxglove view ([`crate::live`]) through a bounded queue
+//! that drops when full; it never waits for it.
+//!
 //! Modules: [`record`] (record types and their JSON forms), [`schema`] (JSON Schemas),
 //! [`foxglove`] (the scene), [`writer`] (the writer thread), [`read`] (reading and checking
 //! logs, used by `fop replay`).
