@@ -42,9 +42,6 @@ pub mod batch;
 mod dense;
 pub mod family;
 mod frame;
-// model.rs (owned by the solver rewrite) has `scale[o]·f[o]` in a doc comment at line 118,
-// which rustdoc reads as two broken links; allowed here until that line escapes its brackets.
-#[allow(rustdoc::broken_intra_doc_links)]
 pub mod model;
 pub mod problem;
 pub mod settings;

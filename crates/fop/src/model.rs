@@ -115,7 +115,7 @@ pub trait ContactModel<const D: usize>: Copy + Send + Sync + 'static {
     }
 
     /// Scale of each force component in the cone's second-order-cone coordinates
-    /// (1, 1, μ, √σ): with u_k = scale[o]·f[o], o = `SOC_ORDER[k]`, the cone is u₀ ≥ ‖u₁..‖.
+    /// (1, 1, μ, √σ): with `u_k = scale[o]·f[o]`, `o = SOC_ORDER[k]`, the cone is u₀ ≥ ‖u₁..‖.
     fn soc_scale(&self) -> SVector<f64, D>;
 
     /// The cone's second-order-cone coordinates u = Q f of a force.
