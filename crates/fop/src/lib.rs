@@ -42,6 +42,7 @@ pub mod batch;
 mod dense;
 pub mod family;
 mod frame;
+mod lanes;
 pub mod model;
 pub mod problem;
 pub mod settings;

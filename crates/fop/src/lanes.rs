@@ -1,0 +1,344 @@
+//! Lane vectors for the structure-of-arrays kernels, and the runtime choice of instruction
+//! set they are compiled for.
+//!
+//! Contacts are processed [`W`] at a time: every per-contact quantity of a chunk is an [`F`],
+//! one `f64` per contact ("lane"), and a kernel is written as scalar arithmetic on `F`s. Each
+//! operation is a loop over the lanes that LLVM turns into one vector instruction when the
+//! kernel is compiled for AVX2 or AVX-512, and into SSE2 pairs otherwise.
+//!
+//! [`dispatch`] runs a kernel compiled for the best instruction set of the machine (x86-64-v4,
+//! -v3 or the baseline), chosen at run time by `pulp`; everything the kernel calls must be
+//! `#[inline(always)]` to be compiled for that set. No arithmetic is contracted into FMAs and
+//! square roots and divisions are IEEE-exact, so every instruction set gives bit-identical
+//! results — the tests compare the dispatched kernels with the baseline ones lane by lane.
+
+use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
+
+/// Contacts per chunk.
+pub(crate) const W: usize = 4;
+
+/// One `f64` per lane.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[repr(C, align(32))]
+pub(crate) struct F(pub [f64; W]);
+
+/// One condition per lane.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub(crate) struct Mask(pub [bool; W]);
+
+impl F {
+    /// Every lane `x`.
+    #[inline(always)]
+    pub const fn splat(x: f64) -> Self {
+        F([x; W])
+    }
+
+    /// Every lane zero.
+    #[inline(always)]
+    pub const fn zero() -> Self {
+        F([0.0; W])
+    }
+
+    /// Applies `f` lane by lane.
+    #[inline(always)]
+    pub fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        let mut o = self.0;
+        for x in o.iter_mut() {
+            *x = f(*x);
+        }
+        F(o)
+    }
+
+    /// Combines two lane vectors lane by lane.
+    #[inline(always)]
+    pub fn zip(self, b: F, f: impl Fn(f64, f64) -> f64) -> Self {
+        let mut o = self.0;
+        for (x, y) in o.iter_mut().zip(b.0) {
+            *x = f(*x, y);
+        }
+        F(o)
+    }
+
+    /// Lane-wise square root.
+    #[inline(always)]
+    pub fn sqrt(self) -> Self {
+        self.map(f64::sqrt)
+    }
+
+    /// Lane-wise absolute value.
+    #[inline(always)]
+    pub fn abs(self) -> Self {
+        self.map(f64::abs)
+    }
+
+    /// Lane-wise maximum (NaN-ignoring as `f64::max`).
+    #[inline(always)]
+    pub fn max(self, b: F) -> Self {
+        self.zip(b, f64::max)
+    }
+
+    /// Lane-wise minimum (NaN-ignoring as `f64::min`).
+    #[inline(always)]
+    pub fn min(self, b: F) -> Self {
+        self.zip(b, f64::min)
+    }
+
+    /// Lanes where `self < b`.
+    #[inline(always)]
+    pub fn lt(self, b: F) -> Mask {
+        Mask(std::array::from_fn(|l| self.0[l] < b.0[l]))
+    }
+
+    /// Lanes where `self > b`.
+    #[inline(always)]
+    pub fn gt(self, b: F) -> Mask {
+        Mask(std::array::from_fn(|l| self.0[l] > b.0[l]))
+    }
+
+    /// Lanes where `self <= b`.
+    #[inline(always)]
+    pub fn le(self, b: F) -> Mask {
+        Mask(std::array::from_fn(|l| self.0[l] <= b.0[l]))
+    }
+
+    /// `a` where `m`, else `b`.
+    #[inline(always)]
+    pub fn select(m: Mask, a: F, b: F) -> Self {
+        F(std::array::from_fn(|l| if m.0[l] { a.0[l] } else { b.0[l] }))
+    }
+
+    /// Sum of the first `n` lanes, in lane order.
+    #[inline(always)]
+    pub fn sum(self, n: usize) -> f64 {
+        let mut s = 0.0;
+        for &x in &self.0[..n] {
+            s += x;
+        }
+        s
+    }
+
+    /// Minimum of the first `n` lanes (+∞ for none).
+    #[inline(always)]
+    pub fn min_of(self, n: usize) -> f64 {
+        self.0[..n].iter().copied().fold(f64::INFINITY, f64::min)
+    }
+
+    /// Maximum of the first `n` lanes (−∞ for none).
+    #[inline(always)]
+    pub fn max_of(self, n: usize) -> f64 {
+        self.0[..n].iter().copied().fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
+impl Mask {
+    /// Lane-wise and.
+    #[inline(always)]
+    pub fn and(self, b: Mask) -> Mask {
+        Mask(std::array::from_fn(|l| self.0[l] && b.0[l]))
+    }
+
+    /// Lane-wise or.
+    #[inline(always)]
+    pub fn or(self, b: Mask) -> Mask {
+        Mask(std::array::from_fn(|l| self.0[l] || b.0[l]))
+    }
+
+    /// Whether any of the first `n` lanes is set.
+    #[inline(always)]
+    pub fn any(self, n: usize) -> bool {
+        self.0[..n].iter().any(|&b| b)
+    }
+
+    /// Whether all of the first `n` lanes are set.
+    #[inline(always)]
+    pub fn all(self, n: usize) -> bool {
+        self.0[..n].iter().all(|&b| b)
+    }
+}
+
+macro_rules! lane_op {
+    ($tr:ident, $f:ident, $op:tt, $atr:ident, $af:ident) => {
+        impl $tr for F {
+            type Output = F;
+            #[inline(always)]
+            fn $f(self, b: F) -> F {
+                F(std::array::from_fn(|l| self.0[l] $op b.0[l]))
+            }
+        }
+        impl $tr<f64> for F {
+            type Output = F;
+            #[inline(always)]
+            fn $f(self, b: f64) -> F {
+                F(std::array::from_fn(|l| self.0[l] $op b))
+            }
+        }
+        impl $tr<F> for f64 {
+            type Output = F;
+            #[inline(always)]
+            fn $f(self, b: F) -> F {
+                F(std::array::from_fn(|l| self $op b.0[l]))
+            }
+        }
+        impl $atr for F {
+            #[inline(always)]
+            fn $af(&mut self, b: F) {
+                for l in 0..W {
+                    self.0[l] = self.0[l] $op b.0[l];
+                }
+            }
+        }
+    };
+}
+
+lane_op!(Add, add, +, AddAssign, add_assign);
+lane_op!(Sub, sub, -, SubAssign, sub_assign);
+lane_op!(Mul, mul, *, MulAssign, mul_assign);
+
+impl Div for F {
+    type Output = F;
+    #[inline(always)]
+    fn div(self, b: F) -> F {
+        F(std::array::from_fn(|l| self.0[l] / b.0[l]))
+    }
+}
+
+impl Div<f64> for F {
+    type Output = F;
+    #[inline(always)]
+    fn div(self, b: f64) -> F {
+        F(std::array::from_fn(|l| self.0[l] / b))
+    }
+}
+
+impl Div<F> for f64 {
+    type Output = F;
+    #[inline(always)]
+    fn div(self, b: F) -> F {
+        F(std::array::from_fn(|l| self / b.0[l]))
+    }
+}
+
+impl Neg for F {
+    type Output = F;
+    #[inline(always)]
+    fn neg(self) -> F {
+        F(std::array::from_fn(|l| -self.0[l]))
+    }
+}
+
+/// Dot product of two arrays of lane vectors.
+#[inline(always)]
+pub(crate) fn dot<const N: usize>(a: &[F; N], b: &[F; N]) -> F {
+    let mut s = F::zero();
+    for k in 0..N {
+        s += a[k] * b[k];
+    }
+    s
+}
+
+/// A kernel to run compiled for the machine's best instruction set.
+pub(crate) trait Kernel {
+    /// What the kernel returns.
+    type Output;
+    /// The kernel's body; must be `#[inline(always)]`, as everything it calls.
+    fn run(self) -> Self::Output;
+}
+
+/// Adapts a [`Kernel`] to pulp's dispatch.
+struct Dispatched<K>(K);
+
+impl<K: Kernel> pulp::WithSimd for Dispatched<K> {
+    type Output = K::Output;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> K::Output {
+        self.0.run()
+    }
+}
+
+/// The instruction set kernels run with, detected once.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Isa(pulp::Arch);
+
+impl Isa {
+    /// The best instruction set of this machine.
+    pub fn detect() -> Self {
+        Isa(pulp::Arch::new())
+    }
+
+    /// The baseline instruction set (for the tests that compare against it).
+    #[cfg(test)]
+    pub fn baseline() -> Self {
+        Isa(pulp::Arch::Scalar)
+    }
+
+    /// Runs `k` compiled for this instruction set.
+    #[inline(always)]
+    pub fn run<K: Kernel>(self, k: K) -> K::Output {
+        self.0.dispatch(Dispatched(k))
+    }
+}
+
+impl Default for Isa {
+    fn default() -> Self {
+        Isa::detect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Norms<'a>(&'a [[F; 3]]);
+
+    impl Kernel for Norms<'_> {
+        type Output = Vec<F>;
+        #[inline(always)]
+        fn run(self) -> Vec<F> {
+            self.0
+                .iter()
+                .map(|v| (dot(v, v) / (v[0] * v[0] + 1.0)).sqrt())
+                .collect()
+        }
+    }
+
+    #[test]
+    fn every_instruction_set_gives_the_baseline_bits() {
+        let data: Vec<[F; 3]> = (0..50)
+            .map(|i| {
+                std::array::from_fn(|k| {
+                    F(std::array::from_fn(|l| {
+                        ((i * 7 + k * 3 + l) as f64 * 0.37).sin() * 10.0
+                    }))
+                })
+            })
+            .collect();
+        let best = Isa::detect().run(Norms(&data));
+        let base = Isa::baseline().run(Norms(&data));
+        for (a, b) in best.iter().zip(&base) {
+            for l in 0..W {
+                assert_eq!(a.0[l].to_bits(), b.0[l].to_bits());
+            }
+        }
+        // And each lane is the scalar formula.
+        for (v, r) in data.iter().zip(&best) {
+            for l in 0..W {
+                let x = [v[0].0[l], v[1].0[l], v[2].0[l]];
+                let s = x[0] * x[0] + x[1] * x[1] + x[2] * x[2];
+                assert_eq!(r.0[l], (s / (x[0] * x[0] + 1.0)).sqrt());
+            }
+        }
+    }
+
+    #[test]
+    fn reductions_use_only_the_active_lanes() {
+        let f = F([1.0, 2.0, 3.0, f64::NAN]);
+        assert_eq!(f.sum(3), 6.0);
+        assert_eq!(f.min_of(3), 1.0);
+        assert_eq!(f.max_of(3), 3.0);
+        let m = f.gt(F::splat(1.5));
+        assert!(m.any(3) && !m.all(3));
+        assert_eq!(F::select(m, F::splat(9.0), f).0[..3], [1.0, 9.0, 9.0]);
+    }
+}
+
