@@ -1,11 +1,11 @@
 //! Small dense kernels on fixed-size blocks: Cholesky factors of the 3×3/4×4 block Hessians,
-//! triangular solves, the 6×6 Gram sums of the O(M) Newton step, and the closed-form roots
-//! that give the longest step to a cone boundary.
+//! triangular solves, and the closed-form roots that give the longest step to a cone
+//! boundary (the structure-of-arrays versions of the block elimination are in `newton.rs`).
 //!
 //! Everything here works on nalgebra's stack-allocated `SMatrix`/`SVector` and never
 //! allocates.
 
-use nalgebra::{Matrix6, SMatrix, SVector, Vector6};
+use nalgebra::SMatrix;
 
 /// Lower-triangular Cholesky factor of a small SPD matrix, or None if it is not SPD.
 #[inline(always)]
@@ -92,76 +92,6 @@ pub(crate) fn forward<const D: usize, const C: usize>(
     }
 }
 
-/// Solves Y Lᵀ = B in place (Y = B L⁻ᵀ, i.e. Yᵀ = L⁻¹Bᵀ) for a 6×D matrix B. It works on
-/// whole columns, which are contiguous, so the compiler vectorises it; each entry sees the
-/// same operations in the same order as [`forward`] on Bᵀ.
-#[inline(always)]
-pub(crate) fn forward_columns<const D: usize>(l: &SMatrix<f64, D, D>, b: &mut SMatrix<f64, 6, D>) {
-    let cols = &mut b.data.0;
-    for i in 0..D {
-        let mut s = cols[i];
-        for k in 0..i {
-            let lik = l[(i, k)];
-            for r in 0..6 {
-                s[r] -= lik * cols[k][r];
-            }
-        }
-        let d = l[(i, i)];
-        for r in 0..6 {
-            cols[i][r] = s[r] / d;
-        }
-    }
-}
-
-/// Solves Lᵀ x = b in place.
-#[inline(always)]
-pub(crate) fn backward<const D: usize>(l: &SMatrix<f64, D, D>, b: &mut SVector<f64, D>) {
-    for i in (0..D).rev() {
-        let mut s = b[i];
-        for k in i + 1..D {
-            s -= l[(k, i)] * b[k];
-        }
-        b[i] = s / l[(i, i)];
-    }
-}
-
-/// Adds Y Yᵀ to `m`, column by column (contiguous, so it vectorises). Entry (i, j) is
-/// Σ_k y_ik y_jk summed in k order from zero, so m stays exactly symmetric.
-#[inline(always)]
-pub(crate) fn add_gram<const D: usize>(m: &mut Matrix6<f64>, y: &SMatrix<f64, 6, D>) {
-    let cols = &y.data.0;
-    let out = &mut m.data.0;
-    for j in 0..6 {
-        let mut s = [0.0; 6];
-        for col in cols {
-            let c = col[j];
-            for r in 0..6 {
-                s[r] += col[r] * c;
-            }
-        }
-        for r in 0..6 {
-            out[j][r] += s[r];
-        }
-    }
-}
-
-/// Y v for a 6×D matrix Y, summed over columns in order (vectorises).
-#[inline(always)]
-pub(crate) fn columns_times<const D: usize>(
-    y: &SMatrix<f64, 6, D>,
-    v: &SVector<f64, D>,
-) -> Vector6<f64> {
-    let cols = &y.data.0;
-    let mut s = [0.0; 6];
-    for (k, col) in cols.iter().enumerate() {
-        let c = v[k];
-        for r in 0..6 {
-            s[r] += col[r] * c;
-        }
-    }
-    Vector6::from(s)
-}
-
 /// Smallest γ > 0 with c0 + 2bγ + aγ² = 0, given c0 > 0 (+∞ if none): where a quadratic
 /// slack, positive now, first vanishes along the step.
 #[inline(always)]
@@ -241,24 +171,14 @@ mod tests {
     }
 
     #[test]
-    fn triangular_solves_and_gram_sums_match_dense_products() {
+    fn the_factor_solves_the_system() {
         let h = Matrix3::new(4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0);
         let l = cholesky(&h).unwrap();
+        assert!((l * l.transpose() - h).norm() < 1e-14);
         let b = Vector3::new(0.3, -1.0, 2.0);
         let mut x = b;
         forward(&l, &mut x);
-        backward(&l, &mut x);
-        assert!((h * x - b).norm() < 1e-14);
-        let a = SMatrix::<f64, 6, 3>::from_fn(|i, j| (i as f64 + 1.0) * 0.1 - j as f64 * 0.3);
-        let mut y = a;
-        forward_columns(&l, &mut y);
-        // Y = A L⁻ᵀ, so Y Yᵀ = A H⁻¹ Aᵀ.
-        let mut g = Matrix6::zeros();
-        add_gram(&mut g, &y);
-        let expected = a * h.try_inverse().unwrap() * a.transpose();
-        assert!((g - expected).norm() < 1e-13 * expected.norm());
-        let v = Vector3::new(1.0, 2.0, -0.5);
-        assert!((columns_times(&y, &v) - y * v).norm() < 1e-14);
+        assert!((l * x - b).norm() < 1e-14);
     }
 
     #[test]

@@ -65,12 +65,6 @@ impl F {
         self.map(f64::sqrt)
     }
 
-    /// Lane-wise absolute value.
-    #[inline(always)]
-    pub fn abs(self) -> Self {
-        self.map(f64::abs)
-    }
-
     /// Lane-wise maximum (NaN-ignoring as `f64::max`).
     #[inline(always)]
     pub fn max(self, b: F) -> Self {
@@ -101,10 +95,18 @@ impl F {
         Mask(std::array::from_fn(|l| self.0[l] <= b.0[l]))
     }
 
+    /// Lanes that are neither infinite nor NaN.
+    #[inline(always)]
+    pub fn is_finite(self) -> Mask {
+        Mask(std::array::from_fn(|l| self.0[l].is_finite()))
+    }
+
     /// `a` where `m`, else `b`.
     #[inline(always)]
     pub fn select(m: Mask, a: F, b: F) -> Self {
-        F(std::array::from_fn(|l| if m.0[l] { a.0[l] } else { b.0[l] }))
+        F(std::array::from_fn(
+            |l| if m.0[l] { a.0[l] } else { b.0[l] },
+        ))
     }
 
     /// Sum of the first `n` lanes, in lane order.
@@ -126,15 +128,42 @@ impl F {
     /// Maximum of the first `n` lanes (−∞ for none).
     #[inline(always)]
     pub fn max_of(self, n: usize) -> f64 {
-        self.0[..n].iter().copied().fold(f64::NEG_INFINITY, f64::max)
+        self.0[..n]
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max)
     }
 }
 
 impl Mask {
+    /// Every lane set.
+    #[inline(always)]
+    pub const fn all_set() -> Mask {
+        Mask([true; W])
+    }
+
+    /// The first `n` lanes set.
+    #[inline(always)]
+    pub fn first(n: usize) -> Mask {
+        Mask(std::array::from_fn(|l| l < n))
+    }
+
+    /// 1.0 where set, 0.0 elsewhere.
+    #[inline(always)]
+    pub fn ones(self) -> F {
+        F(self.0.map(|b| if b { 1.0 } else { 0.0 }))
+    }
+
     /// Lane-wise and.
     #[inline(always)]
     pub fn and(self, b: Mask) -> Mask {
         Mask(std::array::from_fn(|l| self.0[l] && b.0[l]))
+    }
+
+    /// Lane-wise not.
+    #[inline(always)]
+    pub fn not(self) -> Mask {
+        Mask(self.0.map(|b| !b))
     }
 
     /// Lane-wise or.
@@ -187,6 +216,14 @@ macro_rules! lane_op {
                 }
             }
         }
+        impl $atr<f64> for F {
+            #[inline(always)]
+            fn $af(&mut self, b: f64) {
+                for l in 0..W {
+                    self.0[l] = self.0[l] $op b;
+                }
+            }
+        }
     };
 }
 
@@ -226,22 +263,23 @@ impl Neg for F {
     }
 }
 
-/// Dot product of two arrays of lane vectors.
-#[inline(always)]
-pub(crate) fn dot<const N: usize>(a: &[F; N], b: &[F; N]) -> F {
-    let mut s = F::zero();
-    for k in 0..N {
-        s += a[k] * b[k];
-    }
-    s
-}
-
 /// A kernel to run compiled for the machine's best instruction set.
 pub(crate) trait Kernel {
     /// What the kernel returns.
     type Output;
     /// The kernel's body; must be `#[inline(always)]`, as everything it calls.
     fn run(self) -> Self::Output;
+}
+
+/// A closure run as a kernel (see [`Isa::run_fn`]).
+struct Closure<C>(C);
+
+impl<R, C: FnOnce() -> R> Kernel for Closure<C> {
+    type Output = R;
+    #[inline(always)]
+    fn run(self) -> R {
+        (self.0)()
+    }
 }
 
 /// Adapts a [`Kernel`] to pulp's dispatch.
@@ -279,6 +317,15 @@ impl Isa {
     }
 }
 
+impl Isa {
+    /// Runs the closure `f` compiled for this instruction set (what it calls must be
+    /// `#[inline(always)]` to be compiled for it too).
+    #[inline(always)]
+    pub fn run_fn<R>(self, f: impl FnOnce() -> R) -> R {
+        self.run(Closure(f))
+    }
+}
+
 impl Default for Isa {
     fn default() -> Self {
         Isa::detect()
@@ -297,7 +344,7 @@ mod tests {
         fn run(self) -> Vec<F> {
             self.0
                 .iter()
-                .map(|v| (dot(v, v) / (v[0] * v[0] + 1.0)).sqrt())
+                .map(|v| ((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) / (v[0] * v[0] + 1.0)).sqrt())
                 .collect()
         }
     }
@@ -341,4 +388,3 @@ mod tests {
         assert_eq!(F::select(m, F::splat(9.0), f).0[..3], [1.0, 9.0, 9.0]);
     }
 }
-

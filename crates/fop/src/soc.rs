@@ -16,7 +16,14 @@
 //! ```
 //!
 //! and W z = W⁻¹ s = λ, the scaled point the method's complementarity is written in.
+//!
+//! The solver runs the lane versions of these functions (`lane_soc.rs`, W cones at once);
+//! these scalar ones are their reference in the tests, and give the QR factorisation of a
+//! single badly scaled block and the scalings the dense check system (`dense_kkt.rs`) writes
+//! out.
 
+// Outside the tests only the QR and the scalings' products are used.
+#![cfg_attr(not(test), allow(dead_code))]
 use nalgebra::SVector;
 
 /// det(u) = u₀² − ‖u₁‖², computed as (u₀ − ‖u₁‖)(u₀ + ‖u₁‖) to keep its relative accuracy
@@ -77,15 +84,10 @@ pub(crate) struct Nt<const N: usize> {
     pub ep: f64,
     /// (η^k, e^{kθ}, e^{−kθ}) for k = 1, −1, 2, −2, computed once: every product with W^k
     /// then costs two dot-product-sized passes.
-    pow: [(f64, f64, f64); 4],
+    pub(crate) pow: [(f64, f64, f64); 4],
 }
 
 impl<const N: usize> Nt<N> {
-    /// The identity scaling (w̄ = e, η = 1).
-    pub fn identity() -> Self {
-        Self::from_point(&Self::e(), 1.0)
-    }
-
     /// e = (1, 0, …).
     fn e() -> SVector<f64, N> {
         let mut e = SVector::zeros();

@@ -6,6 +6,7 @@
 
 use nalgebra::Vector6;
 
+use crate::lanes::Isa;
 use crate::model::ContactModel;
 use crate::settings::Method;
 use crate::solution::Status;
@@ -116,6 +117,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
     /// current point. Returns false if a block Hessian is not positive definite.
     fn assemble_barrier<K: Subproblem>(
         &mut self,
+        isa: Isa,
         nu: &Vector6<f64>,
         s: f64,
         t: f64,
@@ -125,7 +127,6 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         let n = self.len();
         let (cones, bounds, u) = (&self.cones[..n], &self.bounds[..n], &self.u[..n]);
         let (a_all, f_all) = (&self.a[..n], &self.f[..n]);
-        let factor = &mut self.factor[..n];
         let grad = &mut self.grad[..n];
         for i in 0..n {
             let a = &a_all[i];
@@ -145,27 +146,27 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
                 });
                 acc.res2 += d.gu * d.gu;
             }
-            let shared = K::SHARED.then_some((&d.q, d.hss));
-            let sc = &mut factor[i];
-            if !sc.factor(&h, a, local, shared, || K::schur(&d, f, s), &mut acc.sums) {
-                return false;
-            }
+            let shared = K::SHARED.then(|| (&d.q, d.hss, K::schur(&d, f, s)));
+            self.blocks.set_block(i, &h, local, shared);
+            self.blocks.set_rhs(i, &-rf, -d.gu);
             if K::SHARED {
                 acc.gs += d.gs;
             }
-            sc.forward_rhs(&-rf, -d.gu, K::SHARED, K::LOCAL, &mut acc.rhs);
             acc.af += a * f;
         }
-        true
+        self.blocks.factor(isa, K::SHARED, K::LOCAL, &mut acc.sums) && {
+            self.blocks.forward(isa, K::SHARED, K::LOCAL, &mut acc.rhs);
+            true
+        }
     }
 
     /// Σ_i ∇_f ψᵀ df_i + ∂_u ψ du_i: the slope of t·c + φ along the step (shared part excluded).
     fn slope<K: Subproblem>(&self) -> f64 {
         let mut s = 0.0;
-        for (sc, (g, gu)) in self.factor.iter().zip(&self.grad) {
-            s += g.dot(&sc.dx);
+        for ((dx, du), (g, gu)) in self.step.iter().zip(&self.grad) {
+            s += g.dot(dx);
             if K::LOCAL {
-                s += gu * sc.du;
+                s += gu * du;
             }
         }
         s
@@ -178,8 +179,9 @@ impl Solver {
     pub(crate) fn assemble<K: Subproblem>(&mut self) -> Option<(Assembled, f64, f64)> {
         let mut acc = Assembled::zero();
         let (nu, s, t) = (self.it.nu, self.it.s, self.it.t);
-        if !self.point.assemble_barrier::<K>(&nu, s, t, &mut acc)
-            || !self.soft.assemble_barrier::<K>(&nu, s, t, &mut acc)
+        let isa = self.isa;
+        if !self.point.assemble_barrier::<K>(isa, &nu, s, t, &mut acc)
+            || !self.soft.assemble_barrier::<K>(isa, &nu, s, t, &mut acc)
         {
             return None;
         }
@@ -207,12 +209,11 @@ impl Solver {
 
     /// Back-substitutes every block's step from (ds, dν).
     pub(crate) fn back_substitute<K: Subproblem>(&mut self, ds: f64, dnu: &Vector6<f64>) {
-        for sc in self.point.factor.iter_mut() {
-            sc.back_substitute(ds, dnu, K::SHARED, K::LOCAL);
-        }
-        for sc in self.soft.factor.iter_mut() {
-            sc.back_substitute(ds, dnu, K::SHARED, K::LOCAL);
-        }
+        let isa = self.isa;
+        self.point.blocks.back(isa, ds, dnu, K::SHARED, K::LOCAL);
+        self.soft.blocks.back(isa, ds, dnu, K::SHARED, K::LOCAL);
+        self.point.gather_step();
+        self.soft.gather_step();
     }
 
     /// Equilibrium residual small enough to count as satisfied.
@@ -477,8 +478,8 @@ impl Solver {
             .min(self.soft.max_step::<SumSquares>(0.0, 0.0));
         let gamma = (LEAST_NORM_PULL * gmax).min(1.0);
         if gamma > 0.0 {
-            self.point.step(gamma);
-            self.soft.step(gamma);
+            self.point.take_step(gamma);
+            self.soft.take_step(gamma);
         }
     }
 

@@ -86,7 +86,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
                 (alpha, beta)
             }
             Multipliers::PrimalDual { tau } => {
-                let (alpha, beta) = self.pd[i].bound_duals();
+                let (alpha, beta) = self.pd_bound_duals(i);
                 (alpha / tau, beta / tau)
             }
         }

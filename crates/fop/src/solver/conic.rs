@@ -19,6 +19,8 @@
 
 use nalgebra::SVector;
 
+use crate::lane_soc::{V, zeros};
+use crate::lanes::F;
 use crate::solver::objective::{MaxForce, MaxNormal, SumForce, SumSquares};
 
 /// Dimension of the stored objective cone: head, up to four force components, one extra.
@@ -52,10 +54,16 @@ pub(crate) trait Conic {
         SVector::zeros()
     }
 
-    /// M_objᵀ v, split into its force part and its σ part.
+    /// [`Conic::obj_map`] lane by lane.
     #[inline(always)]
-    fn obj_pull_back<const D: usize>(_v: &SVector<f64, OBJ_N>) -> (SVector<f64, D>, f64) {
-        (SVector::zeros(), 0.0)
+    fn obj_map_lanes<const D: usize>(_f: &V<D>, _sigma: F) -> V<OBJ_N> {
+        zeros()
+    }
+
+    /// M_objᵀ v lane by lane, split into its force part and its σ part.
+    #[inline(always)]
+    fn obj_pull_back_lanes<const D: usize>(_v: &V<OBJ_N>) -> (V<D>, F) {
+        (zeros(), F::zero())
     }
 }
 
@@ -71,8 +79,16 @@ fn magnitude_map<const D: usize>(f: &SVector<f64, D>, sigma: f64) -> SVector<f64
 }
 
 #[inline(always)]
-fn magnitude_pull_back<const D: usize>(v: &SVector<f64, OBJ_N>) -> (SVector<f64, D>, f64) {
-    (SVector::from_fn(|k, _| v[1 + k]), v[0])
+fn magnitude_map_lanes<const D: usize>(f: &V<D>, sigma: F) -> V<OBJ_N> {
+    let mut u = zeros();
+    u[0] = sigma;
+    u[1..=D].copy_from_slice(f);
+    u
+}
+
+#[inline(always)]
+fn magnitude_pull_back_lanes<const D: usize>(v: &V<OBJ_N>) -> (V<D>, F) {
+    (std::array::from_fn(|k| v[1 + k]), v[0])
 }
 
 impl Conic for MaxForce {
@@ -90,8 +106,13 @@ impl Conic for MaxForce {
     }
 
     #[inline(always)]
-    fn obj_pull_back<const D: usize>(v: &SVector<f64, OBJ_N>) -> (SVector<f64, D>, f64) {
-        magnitude_pull_back(v)
+    fn obj_map_lanes<const D: usize>(f: &V<D>, sigma: F) -> V<OBJ_N> {
+        magnitude_map_lanes(f, sigma)
+    }
+
+    #[inline(always)]
+    fn obj_pull_back_lanes<const D: usize>(v: &V<OBJ_N>) -> (V<D>, F) {
+        magnitude_pull_back_lanes(v)
     }
 }
 
@@ -110,8 +131,13 @@ impl Conic for SumForce {
     }
 
     #[inline(always)]
-    fn obj_pull_back<const D: usize>(v: &SVector<f64, OBJ_N>) -> (SVector<f64, D>, f64) {
-        magnitude_pull_back(v)
+    fn obj_map_lanes<const D: usize>(f: &V<D>, sigma: F) -> V<OBJ_N> {
+        magnitude_map_lanes(f, sigma)
+    }
+
+    #[inline(always)]
+    fn obj_pull_back_lanes<const D: usize>(v: &V<OBJ_N>) -> (V<D>, F) {
+        magnitude_pull_back_lanes(v)
     }
 }
 
@@ -145,8 +171,19 @@ impl Conic for SumSquares {
     }
 
     #[inline(always)]
-    fn obj_pull_back<const D: usize>(v: &SVector<f64, OBJ_N>) -> (SVector<f64, D>, f64) {
-        (SVector::from_fn(|k, _| 2.0 * v[1 + k]), v[0] + v[1 + D])
+    fn obj_map_lanes<const D: usize>(f: &V<D>, sigma: F) -> V<OBJ_N> {
+        let mut u = zeros();
+        u[0] = sigma;
+        for k in 0..D {
+            u[1 + k] = 2.0 * f[k];
+        }
+        u[1 + D] = sigma;
+        u
+    }
+
+    #[inline(always)]
+    fn obj_pull_back_lanes<const D: usize>(v: &V<OBJ_N>) -> (V<D>, F) {
+        (std::array::from_fn(|k| 2.0 * v[1 + k]), v[0] + v[1 + D])
     }
 }
 

@@ -78,7 +78,7 @@ impl Solver {
                     let rf = d.g + a.transpose() * nu;
                     for i in 0..$d {
                         rhs[o + i] = -rf[i];
-                        step[o + i] = $g.factor[k].dx[i];
+                        step[o + i] = $g.step[k].0[i];
                         for j in 0..$d {
                             m[(o + i) * n + o + j] = d.h[(i, j)];
                         }
@@ -98,7 +98,7 @@ impl Solver {
                     if K::LOCAL {
                         m[(o + $d) * n + o + $d] = d.huu;
                         rhs[o + $d] = -d.gu;
-                        step[o + $d] = $g.factor[k].du;
+                        step[o + $d] = $g.step[k].1;
                     }
                     r_s += d.gs;
                     h_s += d.hss;
@@ -204,9 +204,9 @@ impl Solver {
         for (i, &(soft, k)) in self.slots.iter().enumerate() {
             let d = if soft { 4 } else { 3 };
             let on = if soft {
-                self.soft.pd[k].lp.map(|r| r.on)
+                self.soft.pd_view(k).lp.map(|r| r.on)
             } else {
-                self.point.pd[k].lp.map(|r| r.on)
+                self.point.pd_view(k).lp.map(|r| r.on)
             };
             let l = &mut layout[i];
             l.fric = n;
@@ -234,7 +234,7 @@ impl Solver {
                         continue;
                     };
                     let l = &layout[i];
-                    let pd = &$g.pd[k];
+                    let pd = $g.pd_view(k);
                     let a = &$g.a[k];
                     let cone = &$g.cones[k];
                     let sig_col = l.sigma.or(shared_at);
@@ -282,11 +282,11 @@ impl Solver {
                             set(y_at + r, l.f + j, a[(r, j)]);
                         }
                         rhs_v[l.f + j] = pd.q1[j];
-                        step[l.f + j] = $g.factor[k].dx[j];
+                        step[l.f + j] = pd.dx[j];
                     }
                     if let Some(sc) = l.sigma {
                         rhs_v[sc] = pd.q1u;
-                        step[sc] = $g.factor[k].du;
+                        step[sc] = pd.du;
                     }
                     for &(row, col, v) in &entries {
                         set(col, row, -v);

@@ -8,9 +8,10 @@
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
 
 use crate::frame::centred_contact_matrix;
+use crate::lanes::{Isa, Mask, W};
 use crate::model::{Bounds, ContactModel, NORMAL};
-use crate::solver::newton::BlockFactor;
-use crate::solver::primal_dual::PdContact;
+use crate::solver::newton::Blocks;
+use crate::solver::primal_dual::PdChunk;
 
 /// Objective values of the current forces.
 #[derive(Clone, Copy, Debug, Default)]
@@ -48,13 +49,17 @@ pub(crate) struct Group<C, const D: usize> {
     pub f_prev: Vec<SVector<f64, D>>,
     /// Local epigraph slack u_i − ‖f_i‖ of the last solution, for warm starts.
     pub u_slack_prev: Vec<f64>,
-    /// Each contact's share of the factorised Newton system and its step.
-    pub factor: Vec<BlockFactor<D>>,
+    /// The contacts' blocks of the Newton system, W to a chunk.
+    pub blocks: Blocks<D>,
+    /// Each contact's step (dx_i, du_i), gathered from `blocks` after a back substitution.
+    pub step: Vec<(SVector<f64, D>, f64)>,
     /// The barrier method's gradient of t·c + φ with respect to f_i and u_i (for the line
     /// search's slope).
     pub grad: Vec<(SVector<f64, D>, f64)>,
-    /// The primal–dual method's state of each contact.
-    pub pd: Vec<PdContact<D>>,
+    /// The primal–dual method's state, W contacts to a chunk (aligned with `blocks`).
+    pub pd: Vec<PdChunk<D>>,
+    /// The instruction set the structure-of-arrays loops run with.
+    pub isa: Isa,
 }
 
 impl<C: ContactModel<D>, const D: usize> Group<C, D> {
@@ -72,9 +77,11 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
             u: Vec::with_capacity(n),
             f_prev: Vec::with_capacity(n),
             u_slack_prev: Vec::with_capacity(n),
-            factor: Vec::with_capacity(n),
+            blocks: Blocks::default(),
+            step: Vec::with_capacity(n),
             grad: Vec::with_capacity(n),
-            pd: Vec::with_capacity(n),
+            pd: Vec::with_capacity(n.div_ceil(W)),
+            isa: Isa::detect(),
         }
     }
 
@@ -96,7 +103,8 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         self.u.clear();
         self.f_prev.clear();
         self.u_slack_prev.clear();
-        self.factor.clear();
+        self.blocks.clear();
+        self.step.clear();
         self.grad.clear();
         self.pd.clear();
     }
@@ -112,6 +120,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         max: f64,
         min: f64,
     ) {
+        let index_in_group = self.cones.len();
         self.cones.push(cone);
         self.bounds.push(Bounds { max, min });
         self.bounds_user.push((max, min));
@@ -124,9 +133,15 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         self.u.push(0.0);
         self.f_prev.push(SVector::zeros());
         self.u_slack_prev.push(0.0);
-        self.factor.push(BlockFactor::default());
+        self.blocks.push();
+        self.step.push((SVector::zeros(), 0.0));
         self.grad.push((SVector::zeros(), 0.0));
-        self.pd.push(PdContact::default());
+        if index_in_group.is_multiple_of(W) {
+            self.pd.push(PdChunk::default());
+        }
+        let chunk = self.pd.last_mut().expect("a chunk was pushed");
+        chunk.n += 1;
+        chunk.act = Mask::first(chunk.n);
     }
 
     /// Σ Ã_i Ã_iᵀ of the contact matrices about `c` with torque rows divided by `l`.
@@ -150,6 +165,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
                 }
             }
             self.a[i] = a;
+            self.blocks.set_a(i, &a);
             let (max, min) = self.bounds_user[i];
             self.bounds[i] = Bounds {
                 max: max / scale,
@@ -176,9 +192,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
     /// Sets the step direction towards the least-norm forces −A_iᵀ Λ⁺ w (local scalars fixed).
     pub fn direct_to_least_norm(&mut self, lw: &Vector6<f64>) {
         for i in 0..self.len() {
-            let sc = &mut self.factor[i];
-            sc.dx = -(self.a[i].transpose() * lw) - self.f[i];
-            sc.du = 0.0;
+            self.step[i] = (-(self.a[i].transpose() * lw) - self.f[i], 0.0);
         }
     }
 
@@ -262,12 +276,19 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         }
     }
 
-    /// Moves to x + γ dx along the step in `factor`.
-    pub fn step(&mut self, gamma: f64) {
+    /// Moves to x + γ dx along `step`.
+    pub fn take_step(&mut self, gamma: f64) {
         for i in 0..self.len() {
-            let sc = &self.factor[i];
-            self.f[i] += sc.dx * gamma;
-            self.u[i] += sc.du * gamma;
+            let (dx, du) = self.step[i];
+            self.f[i] += dx * gamma;
+            self.u[i] += du * gamma;
+        }
+    }
+
+    /// Copies every contact's step out of the blocks after a back substitution.
+    pub fn gather_step(&mut self) {
+        for i in 0..self.len() {
+            self.step[i] = (self.blocks.dx(i), self.blocks.du(i));
         }
     }
 

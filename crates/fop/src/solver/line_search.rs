@@ -51,9 +51,9 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         acc: &mut Residual,
     ) -> bool {
         for i in 0..self.len() {
-            let sc = &self.factor[i];
-            let f = self.f[i] + sc.dx * gamma;
-            let u = self.u[i] + sc.du * gamma;
+            let (dx, du) = self.step[i];
+            let f = self.f[i] + dx * gamma;
+            let u = self.u[i] + du * gamma;
             if !K::interior(&self.cones[i], &self.bounds[i], &f, u, s) {
                 return false;
             }
@@ -74,14 +74,14 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
     pub fn value_change<K: Subproblem>(&self, gamma: f64, s: f64, ds: f64, t: f64) -> f64 {
         let mut v = 0.0;
         for i in 0..self.len() {
-            let sc = &self.factor[i];
+            let (dx, du) = &self.step[i];
             v += K::value_change(
                 &self.cones[i],
                 &self.bounds[i],
                 &self.f[i],
-                &sc.dx,
+                dx,
                 self.u[i],
-                sc.du,
+                *du,
                 s,
                 ds,
                 t,
@@ -95,14 +95,14 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
     pub fn max_step<K: Subproblem>(&self, s: f64, ds: f64) -> f64 {
         let mut g = f64::INFINITY;
         for i in 0..self.len() {
-            let sc = &self.factor[i];
+            let (dx, du) = &self.step[i];
             g = g.min(K::max_step(
                 &self.cones[i],
                 &self.bounds[i],
                 &self.f[i],
-                &sc.dx,
+                dx,
                 self.u[i],
-                sc.du,
+                *du,
                 s,
                 ds,
             ));
@@ -166,8 +166,8 @@ impl Solver {
                 return None;
             }
         }
-        self.point.step(gamma);
-        self.soft.step(gamma);
+        self.point.take_step(gamma);
+        self.soft.take_step(gamma);
         self.it.s += gamma * ds;
         self.it.nu += if feasible { dnu } else { dnu * gamma };
         Some(gamma)

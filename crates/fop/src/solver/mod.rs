@@ -34,6 +34,7 @@ pub use dense_kkt::NewtonSystem;
 use nalgebra::{Matrix6, Vector3, Vector6};
 
 use crate::frame::{Frame, contact_matrix, contact_rotation};
+use crate::lanes::Isa;
 use crate::model::{PointContact, SoftContact};
 use crate::problem::{
     Contact, Field, Objective, Problem, SetupError, validate_contact, validate_wrench,
@@ -117,6 +118,8 @@ pub struct Solver {
     /// Whether a contact changed since the last solve (a warm start then starts from the
     /// forces of a different grasp, not only of a different wrench).
     contacts_changed: bool,
+    /// The instruction set the structure-of-arrays kernels run with.
+    isa: Isa,
     /// The primal–dual method's global variables.
     pd: PdGlobal,
     /// The primal–dual method's last factorised reduced system.
@@ -158,6 +161,7 @@ impl Solver {
             best_bound: 0.0,
             feasible_forces: false,
             contacts_changed: false,
+            isa: Isa::detect(),
             pd: PdGlobal::new(),
             pd_last: None,
             warm: None,

@@ -32,52 +32,13 @@
 //! forward solve, two 6-vector sums, a 6×6 back substitution and a backward solve per block,
 //! so the primal–dual method's three solves per iteration are cheap.
 
+// Lanes and coordinates are indexed as in the formulas.
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::{Cholesky, Matrix6, SMatrix, SVector, U6, Vector6};
 
-use crate::dense::{
-    add_gram, backward, cholesky_regularised, columns_times, forward, forward_columns,
-};
-
-/// One contact's share of the factorised KKT matrix, and its part of the current solve.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct BlockFactor<const D: usize> {
-    /// Cholesky factor of the block H_i (local scalar eliminated).
-    pub l: SMatrix<f64, D, D>,
-    /// Y = A_i L⁻ᵀ = (L⁻¹A_iᵀ)ᵀ: each column a contiguous 6-vector, so the loops over it
-    /// vectorise.
-    pub y: SMatrix<f64, 6, D>,
-    /// L⁻¹ q_i (coupling with the shared scalar).
-    pub z: SVector<f64, D>,
-    /// Coupling of the forces with the local scalar, ∂²/∂f∂u.
-    pub hfu: SVector<f64, D>,
-    /// The local scalar's diagonal entry ∂²/∂u², and its inverse.
-    pub huu: f64,
-    pub inv_huu: f64,
-    /// L⁻¹ b_i of the current right-hand side (local scalar eliminated).
-    pub rho: SVector<f64, D>,
-    /// The local scalar's right-hand side b_u.
-    pub bu: f64,
-    /// The solution: block step dx_i and local step du_i.
-    pub dx: SVector<f64, D>,
-    pub du: f64,
-}
-
-impl<const D: usize> Default for BlockFactor<D> {
-    fn default() -> Self {
-        Self {
-            l: SMatrix::identity(),
-            y: SMatrix::zeros(),
-            z: SVector::zeros(),
-            hfu: SVector::zeros(),
-            huu: 1.0,
-            inv_huu: 1.0,
-            rho: SVector::zeros(),
-            bu: 0.0,
-            dx: SVector::zeros(),
-            du: 0.0,
-        }
-    }
-}
+use crate::dense::cholesky_regularised;
+use crate::lanes::{F, Isa, Kernel, Mask, W};
 
 /// Sums over the blocks that form the reduced 7×7 matrix.
 #[derive(Clone, Copy, Debug)]
@@ -125,118 +86,445 @@ pub(crate) struct Local<const D: usize> {
     pub huu: f64,
 }
 
-impl<const D: usize> BlockFactor<D> {
-    /// Factors one block. `h` is the block matrix with any local scalar already eliminated
-    /// (H_ff − h_fu h_fuᵀ/h_uu, which the caller may compute in a cancellation-free form),
-    /// `local` the local scalar's terms, `q` the coupling with the shared scalar and
-    /// `schur` this block's contribution h_ss,i − q_iᵀH_i⁻¹q_i to the shared Schur complement
-    /// (None: computed as `hss − ‖z‖²`). Returns false if the block is not positive definite.
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    pub fn factor(
-        &mut self,
-        h: &SMatrix<f64, D, D>,
-        a: &SMatrix<f64, 6, D>,
-        local: Option<Local<D>>,
-        shared: Option<(&SVector<f64, D>, f64)>,
-        schur: impl FnOnce() -> Option<f64>,
-        sums: &mut ReducedSums,
-    ) -> bool {
-        let Some(l) = cholesky_regularised(h) else {
-            return false;
-        };
-        let mut y = *a;
-        forward_columns(&l, &mut y);
-        add_gram(&mut sums.s22, &y);
-        if let Some((q, hss)) = shared {
-            let mut z = SMatrix::<f64, D, 1>::from(*q);
-            forward(&l, &mut z);
-            sums.s21 += columns_times(&y, &z);
-            let ztz = z.norm_squared();
-            sums.sigma += schur().unwrap_or(hss - ztz);
-            self.z = z;
+/// The blocks of W contacts in structure-of-arrays form: every per-contact quantity is a
+/// lane vector, so the factorisation, the forward and the back substitution run on W
+/// contacts at once (`lanes.rs`). Index [j] is a force component, [r] an equilibrium row.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct BlockChunk<const D: usize> {
+    /// Input: the block H_i (local scalar eliminated), symmetric, lower triangle used.
+    pub h: [[F; D]; D],
+    /// The contact matrix A_i in internal rows: a[r][j].
+    pub a: [[F; D]; 6],
+    /// Input (shared scalar): the coupling q_i and this block's Schur complement
+    /// contribution (or h_ss,i, when `schur_given` is off, to compute it as h_ss − ‖z‖²).
+    pub q: [F; D],
+    pub hss: F,
+    pub schur_given: Mask,
+    /// Input (local scalar): the coupling h_fu and diagonal h_uu.
+    pub hfu: [F; D],
+    pub huu: F,
+    /// The Cholesky factor L of H_i, lower triangle.
+    pub l: [[F; D]; D],
+    /// Y = A_i L⁻ᵀ by columns: y[j][r].
+    pub y: [[F; 6]; D],
+    /// L⁻¹ q_i.
+    pub z: [F; D],
+    /// 1/h_uu.
+    pub inv_huu: F,
+    /// The current right-hand side: b_i, then L⁻¹ b_i; the local scalar's b_u.
+    pub rho: [F; D],
+    pub bu: F,
+    /// The solution: the block step dx_i and the local step du_i.
+    pub dx: [F; D],
+    pub du: F,
+}
+
+impl<const D: usize> Default for BlockChunk<D> {
+    fn default() -> Self {
+        let mut eye = [[F::zero(); D]; D];
+        for (k, row) in eye.iter_mut().enumerate() {
+            row[k] = F::splat(1.0);
         }
-        if let Some(loc) = local {
-            self.hfu = loc.hfu;
-            self.huu = loc.huu;
-            self.inv_huu = 1.0 / loc.huu;
+        Self {
+            h: eye,
+            a: [[F::zero(); D]; 6],
+            q: [F::zero(); D],
+            hss: F::splat(1.0),
+            schur_given: Mask::default(),
+            hfu: [F::zero(); D],
+            huu: F::splat(1.0),
+            l: eye,
+            y: [[F::zero(); 6]; D],
+            z: [F::zero(); D],
+            inv_huu: F::splat(1.0),
+            rho: [F::zero(); D],
+            bu: F::zero(),
+            dx: [F::zero(); D],
+            du: F::zero(),
         }
-        self.l = l;
-        self.y = y;
-        true
+    }
+}
+
+/// Every contact block of one model, W to a chunk; the last chunk's unused lanes hold
+/// harmless values and are left out of every sum.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Blocks<const D: usize> {
+    pub chunks: Vec<BlockChunk<D>>,
+    len: usize,
+}
+
+/// Chunk and lane of contact `i`.
+#[inline(always)]
+fn at(i: usize) -> (usize, usize) {
+    (i / W, i % W)
+}
+
+impl<const D: usize> Blocks<D> {
+    /// No blocks, capacity kept.
+    pub fn clear(&mut self) {
+        self.chunks.clear();
+        self.len = 0;
     }
 
-    /// Takes a block factorised elsewhere: `l` its Cholesky factor (local scalar eliminated),
-    /// `local` the local scalar's terms, `shared` the product L⁻¹q_i and this block's Schur
-    /// complement contribution. False if `l` has a zero or non-finite diagonal.
-    #[inline(always)]
-    pub fn set_factor(
-        &mut self,
-        l: &SMatrix<f64, D, D>,
-        a: &SMatrix<f64, 6, D>,
-        local: Option<Local<D>>,
-        shared: Option<(&SVector<f64, D>, f64)>,
-        sums: &mut ReducedSums,
-    ) -> bool {
-        for k in 0..D {
-            let d = l[(k, k)];
-            if d == 0.0 || !d.is_finite() {
-                return false;
+    /// Adds a block (a fresh chunk every W blocks).
+    pub fn push(&mut self) {
+        if self.len.is_multiple_of(W) {
+            self.chunks.push(BlockChunk::default());
+        }
+        self.len += 1;
+    }
+
+    /// Sets contact `i`'s internal contact matrix.
+    pub fn set_a(&mut self, i: usize, a: &SMatrix<f64, 6, D>) {
+        let (c, l) = at(i);
+        let ch = &mut self.chunks[c];
+        for r in 0..6 {
+            for j in 0..D {
+                ch.a[r][j].0[l] = a[(r, j)];
             }
         }
-        let mut y = *a;
-        forward_columns(l, &mut y);
-        add_gram(&mut sums.s22, &y);
-        if let Some((z, schur)) = shared {
-            sums.s21 += columns_times(&y, z);
-            sums.sigma += schur;
-            self.z = *z;
+    }
+
+    /// Sets contact `i`'s block: `h` with any local scalar eliminated, the local scalar's
+    /// terms, and for a shared scalar (q_i, h_ss,i, an optional stable Schur contribution).
+    pub fn set_block(
+        &mut self,
+        i: usize,
+        h: &SMatrix<f64, D, D>,
+        local: Option<Local<D>>,
+        shared: Option<(&SVector<f64, D>, f64, Option<f64>)>,
+    ) {
+        let (c, l) = at(i);
+        let ch = &mut self.chunks[c];
+        for a in 0..D {
+            for b in 0..D {
+                ch.h[a][b].0[l] = h[(a, b)];
+            }
         }
         if let Some(loc) = local {
-            self.hfu = loc.hfu;
-            self.huu = loc.huu;
-            self.inv_huu = 1.0 / loc.huu;
+            for j in 0..D {
+                ch.hfu[j].0[l] = loc.hfu[j];
+            }
+            ch.huu.0[l] = loc.huu;
         }
-        self.l = *l;
-        self.y = y;
+        if let Some((q, hss, schur)) = shared {
+            for j in 0..D {
+                ch.q[j].0[l] = q[j];
+            }
+            ch.hss.0[l] = schur.unwrap_or(hss);
+            ch.schur_given.0[l] = schur.is_some();
+        }
+    }
+
+    /// Sets contact `i`'s right-hand side (b_i, and b_u for a local scalar).
+    pub fn set_rhs(&mut self, i: usize, b: &SVector<f64, D>, bu: f64) {
+        let (c, l) = at(i);
+        let ch = &mut self.chunks[c];
+        for j in 0..D {
+            ch.rho[j].0[l] = b[j];
+        }
+        ch.bu.0[l] = bu;
+    }
+
+    /// Contact `i`'s block step dx_i.
+    pub fn dx(&self, i: usize) -> SVector<f64, D> {
+        let (c, l) = at(i);
+        SVector::from_fn(|j, _| self.chunks[c].dx[j].0[l])
+    }
+
+    /// Contact `i`'s local step du_i.
+    pub fn du(&self, i: usize) -> f64 {
+        let (c, l) = at(i);
+        self.chunks[c].du.0[l]
+    }
+
+    /// Column `j` of contact `i`'s Y = A_i L⁻ᵀ.
+    pub fn y_column(&self, i: usize, j: usize) -> Vector6<f64> {
+        let (c, l) = at(i);
+        Vector6::from_fn(|r, _| self.chunks[c].y[j][r].0[l])
+    }
+
+    /// Factors every block set with [`Blocks::set_block`] (Cholesky, with a regularised
+    /// scalar factorisation for a lane whose block roundoff made indefinite), then forms the
+    /// sums of the reduced system. False if a block cannot be factored.
+    pub fn factor(&mut self, isa: Isa, shared: bool, local: bool, sums: &mut ReducedSums) -> bool {
+        isa.run(FactorKernel {
+            blocks: self,
+            shared,
+            local,
+            from_h: true,
+            sums,
+        })
+    }
+
+    /// Forms the sums of the reduced system from factors set with [`Blocks::set_factor`].
+    pub fn finish_factors(&mut self, isa: Isa, shared: bool, local: bool, sums: &mut ReducedSums) {
+        isa.run(FactorKernel {
+            blocks: self,
+            shared,
+            local,
+            from_h: false,
+            sums,
+        });
+    }
+
+    /// Forward solves of the right-hand sides set with [`Blocks::set_rhs`].
+    pub fn forward(&mut self, isa: Isa, shared: bool, local: bool, sums: &mut RhsSums) {
+        isa.run(ForwardKernel {
+            blocks: self,
+            shared,
+            local,
+            sums,
+        });
+    }
+
+    /// Back substitution of every block's step from (ds, dν).
+    pub fn back(&mut self, isa: Isa, ds: f64, dnu: &Vector6<f64>, shared: bool, local: bool) {
+        isa.run(BackKernel {
+            blocks: self,
+            ds,
+            dnu,
+            shared,
+            local,
+        });
+    }
+}
+
+/// Cholesky of every lane's block; failing lanes flagged.
+#[inline(always)]
+fn cholesky_lanes<const D: usize>(h: &[[F; D]; D]) -> ([[F; D]; D], Mask) {
+    let mut l = [[F::zero(); D]; D];
+    let mut bad = Mask::default();
+    for j in 0..D {
+        let mut d = h[j][j];
+        for k in 0..j {
+            d -= l[j][k] * l[j][k];
+        }
+        // Also catches NaN pivots.
+        bad = bad.or(d.gt(F::zero()).not());
+        let d = d.sqrt();
+        l[j][j] = d;
+        let inv = 1.0 / d;
+        for i in j + 1..D {
+            let mut s = h[i][j];
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            l[i][j] = s * inv;
+        }
+    }
+    (l, bad)
+}
+
+/// Y = A L⁻ᵀ column by column: y_i = (a_i − Σ_{k<i} l_ik y_k)/l_ii.
+#[inline(always)]
+fn y_columns<const D: usize>(l: &[[F; D]; D], a: &[[F; D]; 6]) -> [[F; 6]; D] {
+    let mut y = [[F::zero(); 6]; D];
+    for i in 0..D {
+        let mut col: [F; 6] = std::array::from_fn(|r| a[r][i]);
+        for k in 0..i {
+            let lik = l[i][k];
+            for r in 0..6 {
+                col[r] -= lik * y[k][r];
+            }
+        }
+        let inv = 1.0 / l[i][i];
+        for c in col.iter_mut() {
+            *c *= inv;
+        }
+        y[i] = col;
+    }
+    y
+}
+
+/// Solves L x = b in place.
+#[inline(always)]
+fn forward_lanes<const D: usize>(l: &[[F; D]; D], b: &mut [F; D]) {
+    for i in 0..D {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[i][k] * b[k];
+        }
+        b[i] = s / l[i][i];
+    }
+}
+
+/// Solves Lᵀ x = b in place.
+#[inline(always)]
+fn backward_lanes<const D: usize>(l: &[[F; D]; D], b: &mut [F; D]) {
+    for i in (0..D).rev() {
+        let mut s = b[i];
+        for k in i + 1..D {
+            s -= l[k][i] * b[k];
+        }
+        b[i] = s / l[i][i];
+    }
+}
+
+struct FactorKernel<'a, const D: usize> {
+    blocks: &'a mut Blocks<D>,
+    shared: bool,
+    local: bool,
+    from_h: bool,
+    sums: &'a mut ReducedSums,
+}
+
+impl<const D: usize> Kernel for FactorKernel<'_, D> {
+    type Output = bool;
+
+    #[inline(always)]
+    fn run(self) -> bool {
+        let len = self.blocks.len;
+        // Sums kept lane by lane over all chunks and reduced once: a lane past the last
+        // contact has A = 0 and q = 0, so it adds nothing but its Schur term (masked).
+
+        let mut s21 = [F::zero(); 6];
+        let mut sigma = F::zero();
+        for (c, ch) in self.blocks.chunks.iter_mut().enumerate() {
+            let n = (len - c * W).min(W);
+            if self.from_h {
+                let (l, bad) = cholesky_lanes(&ch.h);
+                ch.l = l;
+                if bad.any(n) {
+                    for lane in 0..n {
+                        if !bad.0[lane] {
+                            continue;
+                        }
+                        let h = SMatrix::<f64, D, D>::from_fn(|a, b| ch.h[a][b].0[lane]);
+                        let Some(lf) = cholesky_regularised(&h) else {
+                            return false;
+                        };
+                        for a in 0..D {
+                            for b in 0..D {
+                                ch.l[a][b].0[lane] = lf[(a, b)];
+                            }
+                        }
+                    }
+                }
+            }
+            let y = y_columns(&ch.l, &ch.a);
+            for r in 0..6 {
+                for q in r..6 {
+                    let mut g = F::zero();
+                    for yj in &y {
+                        g += yj[r] * yj[q];
+                    }
+                    let v = g.sum(n);
+                    self.sums.s22[(r, q)] += v;
+                    if q != r {
+                        self.sums.s22[(q, r)] += v;
+                    }
+                }
+            }
+            if self.shared {
+                if self.from_h {
+                    let mut z = ch.q;
+                    forward_lanes(&ch.l, &mut z);
+                    ch.z = z;
+                }
+                let mut ztz = F::zero();
+                for zj in &ch.z {
+                    ztz += *zj * *zj;
+                }
+                for r in 0..6 {
+                    for (yj, zj) in y.iter().zip(&ch.z) {
+                        s21[r] += yj[r] * *zj;
+                    }
+                }
+                let schur = F::select(ch.schur_given, ch.hss, ch.hss - ztz);
+                let active = Mask(std::array::from_fn(|l| l < n));
+                sigma += F::select(active, schur, F::zero());
+            }
+            if self.local {
+                ch.inv_huu = 1.0 / ch.huu;
+            }
+            ch.y = y;
+        }
+        for r in 0..6 {
+            self.sums.s21[r] += s21[r].sum(W);
+        }
+        self.sums.sigma += sigma.sum(W);
         true
     }
+}
 
-    /// Forward solve of this block's right-hand side (b_i, and b_u for a local scalar).
+struct ForwardKernel<'a, const D: usize> {
+    blocks: &'a mut Blocks<D>,
+    shared: bool,
+    local: bool,
+    sums: &'a mut RhsSums,
+}
+
+impl<const D: usize> Kernel for ForwardKernel<'_, D> {
+    type Output = ();
+
     #[inline(always)]
-    pub fn forward_rhs(
-        &mut self,
-        b: &SVector<f64, D>,
-        bu: f64,
-        shared: bool,
-        local: bool,
-        sums: &mut RhsSums,
-    ) {
-        let mut r = *b;
-        if local {
-            r -= self.hfu * (bu * self.inv_huu);
-            self.bu = bu;
+    fn run(self) {
+        let len = self.blocks.len;
+        for (c, ch) in self.blocks.chunks.iter_mut().enumerate() {
+            let n = (len - c * W).min(W);
+            let mut r = ch.rho;
+            if self.local {
+                let k = ch.bu * ch.inv_huu;
+                for j in 0..D {
+                    r[j] -= ch.hfu[j] * k;
+                }
+            }
+            forward_lanes(&ch.l, &mut r);
+            for row in 0..6 {
+                let mut s = F::zero();
+                for (yj, rj) in ch.y.iter().zip(&r) {
+                    s += yj[row] * *rj;
+                }
+                self.sums.yrho[row] += s.sum(n);
+            }
+            if self.shared {
+                let mut s = F::zero();
+                for (zj, rj) in ch.z.iter().zip(&r) {
+                    s += *zj * *rj;
+                }
+                self.sums.zrho += s.sum(n);
+            }
+            ch.rho = r;
         }
-        let mut rho = SMatrix::<f64, D, 1>::from(r);
-        forward(&self.l, &mut rho);
-        sums.yrho += columns_times(&self.y, &rho);
-        if shared {
-            sums.zrho += self.z.dot(&rho);
-        }
-        self.rho = rho;
     }
+}
 
-    /// dx_i = L⁻ᵀ(ρ_i − z_i ds − Y_iᵀ dν), and du_i = (b_u − h_fuᵀ dx_i)/h_uu.
+struct BackKernel<'a, const D: usize> {
+    blocks: &'a mut Blocks<D>,
+    ds: f64,
+    dnu: &'a Vector6<f64>,
+    shared: bool,
+    local: bool,
+}
+
+impl<const D: usize> Kernel for BackKernel<'_, D> {
+    type Output = ();
+
     #[inline(always)]
-    pub fn back_substitute(&mut self, ds: f64, dnu: &Vector6<f64>, shared: bool, local: bool) {
-        let mut v = self.rho - self.y.tr_mul(dnu);
-        if shared {
-            v -= self.z * ds;
-        }
-        backward(&self.l, &mut v);
-        self.dx = v;
-        if local {
-            self.du = (self.bu - self.hfu.dot(&self.dx)) / self.huu;
+    fn run(self) {
+        let dnu: [f64; 6] = std::array::from_fn(|r| self.dnu[r]);
+        for ch in self.blocks.chunks.iter_mut() {
+            let mut v = ch.rho;
+            for (j, vj) in v.iter_mut().enumerate() {
+                let mut t = F::zero();
+                for (r, &d) in dnu.iter().enumerate() {
+                    t += ch.y[j][r] * d;
+                }
+                *vj -= t;
+                if self.shared {
+                    *vj -= ch.z[j] * self.ds;
+                }
+            }
+            backward_lanes(&ch.l, &mut v);
+            ch.dx = v;
+            if self.local {
+                let mut t = F::zero();
+                for (h, x) in ch.hfu.iter().zip(&v) {
+                    t += *h * *x;
+                }
+                ch.du = (ch.bu - t) / ch.huu;
+            }
         }
     }
 }
@@ -438,4 +726,118 @@ fn cholesky6_regularised(m: Matrix6<f64>) -> Option<Cholesky<f64, U6>> {
         shift *= 10.0;
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+
+    /// A deterministic pseudo-random number in [−1, 1).
+    fn rnd(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+
+    struct Case {
+        h: Vec<SMatrix<f64, 3, 3>>,
+        a: Vec<SMatrix<f64, 6, 3>>,
+        q: Vec<SVector<f64, 3>>,
+        hss: Vec<f64>,
+        b: Vec<SVector<f64, 3>>,
+        b_s: f64,
+        b_p: Vector6<f64>,
+    }
+
+    fn case(m: usize, seed: &mut u64) -> Case {
+        let mut c = Case {
+            h: vec![],
+            a: vec![],
+            q: vec![],
+            hss: vec![],
+            b: vec![],
+            b_s: rnd(seed),
+            b_p: Vector6::from_fn(|_, _| rnd(seed)),
+        };
+        for _ in 0..m {
+            let g = SMatrix::<f64, 3, 3>::from_fn(|_, _| rnd(seed));
+            let h = g * g.transpose() + SMatrix::<f64, 3, 3>::identity() * 0.5;
+            let q = SVector::<f64, 3>::from_fn(|_, _| 0.3 * rnd(seed));
+            // h_ss,i large enough that the shared scalar's Schur complement is positive.
+            let hss = 2.0 + q.dot(&(h.try_inverse().unwrap() * q));
+            c.h.push(h);
+            c.a.push(SMatrix::from_fn(|_, _| rnd(seed)));
+            c.q.push(q);
+            c.hss.push(hss);
+            c.b.push(SVector::from_fn(|_, _| rnd(seed)));
+        }
+        c
+    }
+
+    /// The block elimination's step for `c` (shared scalar), with instruction set `isa`.
+    fn structured(c: &Case, isa: Isa) -> (Vec<SVector<f64, 3>>, f64, Vector6<f64>) {
+        let m = c.h.len();
+        let mut blocks = Blocks::<3>::default();
+        for i in 0..m {
+            blocks.push();
+            blocks.set_a(i, &c.a[i]);
+            blocks.set_block(i, &c.h[i], None, Some((&c.q[i], c.hss[i], None)));
+            blocks.set_rhs(i, &c.b[i], 0.0);
+        }
+        let mut sums = ReducedSums::zero();
+        assert!(blocks.factor(isa, true, false, &mut sums));
+        let reduced = ReducedFactor::new(&sums, Some(0.0), &Vector6::zeros()).unwrap();
+        let mut rhs = RhsSums::zero();
+        blocks.forward(isa, true, false, &mut rhs);
+        let (ds, dnu) = reduced.solve(&rhs, c.b_s, &c.b_p, true).unwrap();
+        blocks.back(isa, ds, &dnu, true, false);
+        ((0..m).map(|i| blocks.dx(i)).collect(), ds, dnu)
+    }
+
+    #[test]
+    fn lane_elimination_solves_the_block_arrow_system_for_every_chunk_fill() {
+        let mut seed = 7;
+        // Two contacts already span the six equilibrium rows; up to nine fill every lane
+        // count of a chunk, and three chunks.
+        for m in 2..=9 {
+            let c = case(m, &mut seed);
+            let (dx, ds, dnu) = structured(&c, Isa::detect());
+            // Every instruction set gives the same bits.
+            let (dx0, ds0, dnu0) = structured(&c, Isa::baseline());
+            assert_eq!(ds.to_bits(), ds0.to_bits());
+            assert_eq!(dnu, dnu0);
+            assert_eq!(dx, dx0);
+            // And the step solves the system written out densely: H_i dx_i + q_i ds + A_iᵀ dν
+            // = b_i, Σ q_iᵀ dx_i + h_ss ds = b_s, Σ A_i dx_i = b_p.
+            let n = 3 * m + 1 + 6;
+            let (s_at, nu_at) = (3 * m, 3 * m + 1);
+            let mut k = DMatrix::<f64>::zeros(n, n);
+            let mut rhs = DVector::<f64>::zeros(n);
+            let mut hss_total = 0.0;
+            for i in 0..m {
+                let o = 3 * i;
+                k.view_mut((o, o), (3, 3)).copy_from(&c.h[i]);
+                k.view_mut((o, s_at), (3, 1)).copy_from(&c.q[i]);
+                k.view_mut((s_at, o), (1, 3)).copy_from(&c.q[i].transpose());
+                k.view_mut((o, nu_at), (3, 6))
+                    .copy_from(&c.a[i].transpose());
+                k.view_mut((nu_at, o), (6, 3)).copy_from(&c.a[i]);
+                rhs.rows_mut(o, 3).copy_from(&c.b[i]);
+                hss_total += c.hss[i];
+            }
+            k[(s_at, s_at)] = hss_total;
+            rhs[s_at] = c.b_s;
+            rhs.rows_mut(nu_at, 6).copy_from(&c.b_p);
+            let mut x = DVector::<f64>::zeros(n);
+            for i in 0..m {
+                x.rows_mut(3 * i, 3).copy_from(&dx[i]);
+            }
+            x[s_at] = ds;
+            x.rows_mut(nu_at, 6).copy_from(&dnu);
+            let r = (&k * x - &rhs).norm() / rhs.norm();
+            assert!(r < 1e-12, "M = {m}: residual {r:e}");
+        }
+    }
 }

@@ -25,16 +25,24 @@
 //! the two meet the tolerance. An infeasible answer is reported only when y lies in every
 //! dual cone to roundoff and drives the wrench.
 
-use nalgebra::{SMatrix, SVector, Vector6};
+// Coordinates and lanes are indexed as in the formulas.
+#![allow(clippy::needless_range_loop)]
 
+use nalgebra::{SVector, Vector6};
+
+use crate::lane_soc::{
+    LaneFrame, LaneGram, LaneNt, V, add, axpy, dot, jordan, jordan_solve, lane, max_step_lp,
+    min_eig, push_lane, scale, sub, unit, zeros,
+};
+use crate::lanes::{F, Mask, W};
 use crate::model::{ContactModel, NORMAL, SOC_ORDER};
-use crate::soc::{self, Nt, RowStack, StepFrame};
+use crate::soc::{self, Nt, RowStack};
 use crate::solution::Status;
 use crate::solver::Solver;
 use crate::solver::certificate::{CERT_TOL, Multipliers};
 use crate::solver::conic::{Conic, OBJ_N};
 use crate::solver::group::Group;
-use crate::solver::newton::{Local, ReducedFactor, ReducedSums, RhsSums};
+use crate::solver::newton::{ReducedFactor, ReducedSums, RhsSums};
 use crate::solver::objective::Mode;
 
 /// Per-iteration diagnostics on stderr, compiled in only with the `trace` feature
@@ -69,93 +77,105 @@ const CERTIFY_RESIDUAL: f64 = 1e-12;
 /// this large reports `PracticallyInfeasible` rather than an optimum.
 const PRACTICAL_LIMIT: f64 = 1e9;
 
-/// One second-order cone of a contact: the iterate, its scaling and the current directions.
+/// The second-order cones of one kind of W contacts (one per lane): the iterates, their
+/// scalings and the current directions.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct SocCone<const N: usize> {
+pub(crate) struct LaneCone<const N: usize> {
     /// Primal slack s and dual z, both in int Q.
-    pub s: SVector<f64, N>,
-    pub z: SVector<f64, N>,
+    pub s: V<N>,
+    pub z: V<N>,
     /// Nesterov–Todd scaling of (s, z) and the scaled point λ = W z = W⁻¹ s.
-    pub nt: Nt<N>,
-    pub lambda: SVector<f64, N>,
+    pub nt: LaneNt<N>,
+    pub lambda: V<N>,
     /// λ's frame for step lengths.
-    pub frame: StepFrame<N>,
+    pub frame: LaneFrame<N>,
     /// Residual r_z = M x + hτ − s.
-    pub rz: SVector<f64, N>,
+    pub rz: V<N>,
     /// The current step's ξ = λ \ d_s (W dz + W⁻¹ds = ξ).
-    pub xi: SVector<f64, N>,
+    pub xi: V<N>,
     /// The current solve's cone right-hand side p (dz = W⁻²(p − M dx)).
-    pub p: SVector<f64, N>,
+    pub p: V<N>,
     /// dz of the constant solve (the coefficient of dτ) and of the current solve.
-    pub dz1: SVector<f64, N>,
-    pub dz: SVector<f64, N>,
+    pub dz1: V<N>,
+    pub dz: V<N>,
     /// The predictor's scaled steps W⁻¹ds and W dz (for the corrector's second-order term).
-    pub ds_aff: SVector<f64, N>,
-    pub dz_aff: SVector<f64, N>,
+    pub ds_aff: V<N>,
+    pub dz_aff: V<N>,
     /// The step's ds.
-    pub ds: SVector<f64, N>,
+    pub ds: V<N>,
     /// dz accumulated over iterative refinement.
-    pub acc_dz: SVector<f64, N>,
+    pub acc_dz: V<N>,
 }
 
-impl<const N: usize> Default for SocCone<N> {
+impl<const N: usize> Default for LaneCone<N> {
     fn default() -> Self {
-        let e = Nt::<N>::identity().point();
         Self {
-            s: e,
-            z: e,
-            nt: Nt::identity(),
-            lambda: e,
-            frame: StepFrame::new(&e).expect("e is inside"),
-            rz: SVector::zeros(),
-            xi: SVector::zeros(),
-            p: SVector::zeros(),
-            dz1: SVector::zeros(),
-            dz: SVector::zeros(),
-            ds_aff: SVector::zeros(),
-            dz_aff: SVector::zeros(),
-            ds: SVector::zeros(),
-            acc_dz: SVector::zeros(),
+            s: unit(),
+            z: unit(),
+            nt: LaneNt::identity(),
+            lambda: unit(),
+            frame: LaneFrame::identity(),
+            rz: zeros(),
+            xi: zeros(),
+            p: zeros(),
+            dz1: zeros(),
+            dz: zeros(),
+            ds_aff: zeros(),
+            dz_aff: zeros(),
+            ds: zeros(),
+            acc_dz: zeros(),
         }
     }
 }
 
-/// One linear row (a one-dimensional cone): the same fields as [`SocCone`] with W = √(s/z).
+/// One linear row (a one-dimensional cone, W = √(s/z)) of W contacts. A lane without the
+/// row keeps s = z = w = 1 and zero steps, and every term of the row is multiplied by
+/// `onf`, so it takes no part in anything.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct LpRow {
-    pub on: bool,
-    pub s: f64,
-    pub z: f64,
-    pub w: f64,
-    pub lambda: f64,
-    pub rz: f64,
-    pub xi: f64,
-    pub p: f64,
-    pub dz1: f64,
-    pub dz: f64,
-    pub ds_aff: f64,
-    pub dz_aff: f64,
-    pub ds: f64,
-    pub acc_dz: f64,
+pub(crate) struct LaneRow {
+    /// Lanes that have the row, and 1.0 there (0.0 elsewhere); whether any lane has it
+    /// (else it is skipped altogether).
+    pub on: Mask,
+    pub onf: F,
+    pub any: bool,
+    /// The row's constant h (zero where off).
+    pub h: F,
+    pub s: F,
+    pub z: F,
+    pub w: F,
+    pub lambda: F,
+    pub rz: F,
+    pub xi: F,
+    pub p: F,
+    pub dz1: F,
+    pub dz: F,
+    pub ds_aff: F,
+    pub dz_aff: F,
+    pub ds: F,
+    pub acc_dz: F,
 }
 
-impl Default for LpRow {
+impl Default for LaneRow {
     fn default() -> Self {
+        let one = F::splat(1.0);
         Self {
-            on: false,
-            s: 1.0,
-            z: 1.0,
-            w: 1.0,
-            lambda: 1.0,
-            rz: 0.0,
-            xi: 0.0,
-            p: 0.0,
-            dz1: 0.0,
-            dz: 0.0,
-            ds_aff: 0.0,
-            dz_aff: 0.0,
-            ds: 0.0,
-            acc_dz: 0.0,
+            on: Mask::default(),
+            onf: F::zero(),
+            any: false,
+            h: F::zero(),
+            s: one,
+            z: one,
+            w: one,
+            lambda: one,
+            rz: F::zero(),
+            xi: F::zero(),
+            p: F::zero(),
+            dz1: F::zero(),
+            dz: F::zero(),
+            ds_aff: F::zero(),
+            dz_aff: F::zero(),
+            ds: F::zero(),
+            acc_dz: F::zero(),
         }
     }
 }
@@ -169,65 +189,92 @@ const LP_LOWER: usize = 2;
 pub(super) const LP_MF: [f64; 3] = [-1.0, -1.0, 1.0];
 pub(super) const LP_MS: [f64; 3] = [1.0, 0.0, 0.0];
 
-/// One contact's primal–dual state: its part of x, its cones and its parts of the solves.
+/// The primal–dual state of W contacts (one per lane, in the order of the group, aligned
+/// with the blocks' chunks): their part of x, their cones and their parts of the solves.
+/// Lanes past the last contact (`act` off) stay at the initial point of a contact that
+/// touches nothing; every sum over contacts leaves them out.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct PdContact<const D: usize> {
+pub(crate) struct PdChunk<const D: usize> {
+    /// Lanes holding a contact (the first `n`).
+    pub act: Mask,
+    pub n: usize,
+    /// The friction cone's scale by cone coordinate: u_k = sc_k·f_{SOC_ORDER[k]}.
+    pub sc: V<D>,
     /// The iterate's forces and local epigraph scalar (unscaled by τ).
-    pub xf: SVector<f64, D>,
-    pub xu: f64,
-    pub fric: SocCone<D>,
-    pub obj: SocCone<OBJ_N>,
-    pub lp: [LpRow; 3],
+    pub xf: V<D>,
+    pub xu: F,
+    pub fric: LaneCone<D>,
+    pub obj: LaneCone<OBJ_N>,
+    pub lp: [LaneRow; 3],
     /// Dual residual r_x: force part and local-scalar part.
-    pub rx: SVector<f64, D>,
-    pub rxu: f64,
+    pub rx: V<D>,
+    pub rxu: F,
     /// The current solve's first-row right-hand side: force part and local-σ part.
-    pub q1: SVector<f64, D>,
-    pub q1u: f64,
+    pub q1: V<D>,
+    pub q1u: F,
+    /// The current solve's block steps.
+    pub dx: V<D>,
+    pub du: F,
     /// The block step accumulated over iterative refinement.
-    pub acc_dx: SVector<f64, D>,
-    pub acc_du: f64,
+    pub acc_dx: V<D>,
+    pub acc_du: F,
     /// The constant solve's block step.
-    pub x1: SVector<f64, D>,
-    pub x1u: f64,
+    pub x1: V<D>,
+    pub x1u: F,
 }
 
-impl<const D: usize> Default for PdContact<D> {
+impl<const D: usize> Default for PdChunk<D> {
     fn default() -> Self {
         Self {
-            xf: SVector::zeros(),
-            xu: 0.0,
-            fric: SocCone::default(),
-            obj: SocCone::default(),
-            lp: [LpRow::default(); 3],
-            rx: SVector::zeros(),
-            rxu: 0.0,
-            q1: SVector::zeros(),
-            q1u: 0.0,
-            acc_dx: SVector::zeros(),
-            acc_du: 0.0,
-            x1: SVector::zeros(),
-            x1u: 0.0,
+            act: Mask::default(),
+            n: 0,
+            sc: [F::splat(1.0); D],
+            xf: zeros(),
+            xu: F::zero(),
+            fric: LaneCone::default(),
+            obj: LaneCone::default(),
+            lp: [LaneRow::default(); 3],
+            rx: zeros(),
+            rxu: F::zero(),
+            q1: zeros(),
+            q1u: F::zero(),
+            dx: zeros(),
+            du: F::zero(),
+            acc_dx: zeros(),
+            acc_du: F::zero(),
+            x1: zeros(),
+            x1u: F::zero(),
         }
     }
 }
 
-impl<const D: usize> PdContact<D> {
-    /// The duals (α, β) of the bound rows f_z ≤ max and f_z ≥ min (zero where unbounded).
-    #[inline(always)]
-    pub fn bound_duals(&self) -> (f64, f64) {
-        let a = if self.lp[LP_UPPER].on {
-            self.lp[LP_UPPER].z
-        } else {
-            0.0
-        };
-        let b = if self.lp[LP_LOWER].on {
-            self.lp[LP_LOWER].z
-        } else {
-            0.0
-        };
-        (a, b)
-    }
+/// One cone of one contact as the dense system of `dense_kkt.rs` reads it.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ConeView<const N: usize> {
+    pub nt: Nt<N>,
+    pub p: SVector<f64, N>,
+    pub dz: SVector<f64, N>,
+}
+
+/// One linear row of one contact, for `dense_kkt.rs`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct RowView {
+    pub on: bool,
+    pub w: f64,
+    pub p: f64,
+    pub dz: f64,
+}
+
+/// One contact's primal–dual solve as the dense system of `dense_kkt.rs` reads it.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PdView<const D: usize> {
+    pub q1: SVector<f64, D>,
+    pub q1u: f64,
+    pub dx: SVector<f64, D>,
+    pub du: f64,
+    pub fric: ConeView<D>,
+    pub obj: ConeView<OBJ_N>,
+    pub lp: [RowView; 3],
 }
 
 /// The embedding's global variables (x's shared σ, y, τ, κ) and their steps.
@@ -329,144 +376,332 @@ pub(super) enum Rhs {
     InitDual,
 }
 
-/// Mᵀ(v_fric, v_obj, v_lp) for one contact with cone `cone` and linear rows `lp`: force
-/// part and σ part.
+/// The friction cone's coordinates of forces `f` with scales `sc` (`ContactModel::soc_coords`
+/// lane by lane).
 #[inline(always)]
-fn pull_back<K: Conic, C: ContactModel<D>, const D: usize>(
-    cone: &C,
-    lp: &[LpRow; 3],
-    vf: &SVector<f64, D>,
-    vo: &SVector<f64, OBJ_N>,
-    vl: &[f64; 3],
-) -> (SVector<f64, D>, f64) {
-    let mut f = cone.pull_back_soc(vf);
-    let mut s = 0.0;
+fn soc_coords<const D: usize>(sc: &V<D>, f: &V<D>) -> V<D> {
+    std::array::from_fn(|k| sc[k] * f[SOC_ORDER[k]])
+}
+
+/// Mᵀ(v_fric, v_obj, v_lp) for the contacts of one chunk: force part and σ part. Each
+/// linear row's value is multiplied by its `onf`.
+#[inline(always)]
+fn pull_back<K: Conic, const D: usize>(
+    ch: &PdChunk<D>,
+    vf: &V<D>,
+    vo: &V<OBJ_N>,
+    vl: [F; 3],
+) -> (V<D>, F) {
+    let mut f = zeros::<D>();
+    for k in 0..D {
+        f[SOC_ORDER[k]] = ch.sc[k] * vf[k];
+    }
+    let mut s = F::zero();
     if K::OBJ_SOC {
-        let (of, os) = K::obj_pull_back::<D>(vo);
-        f += of;
-        s += os;
+        let (of, os) = K::obj_pull_back_lanes::<D>(vo);
+        f = add(&f, &of, D);
+        s = os;
     }
     for r in 0..3 {
-        if lp[r].on {
-            f[NORMAL] += LP_MF[r] * vl[r];
-            s += LP_MS[r] * vl[r];
+        if !ch.lp[r].any {
+            continue;
+        }
+        let v = vl[r] * ch.lp[r].onf;
+        f[NORMAL] += LP_MF[r] * v;
+        if LP_MS[r] != 0.0 {
+            s += LP_MS[r] * v;
         }
     }
     (f, s)
 }
 
-/// The linear rows' values of one field (`pick`), zero where a row is off.
+/// The objective cone's constant part h_obj as lane vectors.
 #[inline(always)]
-fn lp_values(lp: &[LpRow; 3], pick: impl Fn(&LpRow) -> f64) -> [f64; 3] {
-    std::array::from_fn(|r| if lp[r].on { pick(&lp[r]) } else { 0.0 })
+fn obj_h_lanes<K: Conic, const D: usize>() -> V<OBJ_N> {
+    let h = K::obj_h::<D>();
+    std::array::from_fn(|k| F::splat(h[k]))
 }
 
 /// The contact's epigraph scalar σ_i: the shared one or its own.
 #[inline(always)]
-fn sigma_of<K: Conic>(shared: f64, local: f64) -> f64 {
-    if K::SHARED_EPIGRAPH { shared } else { local }
+fn sigma_of<K: Conic>(shared: f64, local: F) -> F {
+    if K::SHARED_EPIGRAPH {
+        F::splat(shared)
+    } else {
+        local
+    }
+}
+
+/// ξ and p = −ηr_z + Wξ of one kind of cone for a step (see [`Group::pd_set_step_p`]).
+#[inline(always)]
+fn set_soc_step_p<const N: usize>(c: &mut LaneCone<N>, n: usize, eta: f64, corrector: Option<f64>) {
+    c.xi = match corrector {
+        None => scale(&c.lambda, F::splat(-1.0), n),
+        Some(sm) => {
+            let mut d = sub(
+                &scale(&jordan(&c.lambda, &c.lambda, n), F::splat(-1.0), n),
+                &jordan(&c.ds_aff, &c.dz_aff, n),
+                n,
+            );
+            d[0] += sm;
+            jordan_solve(&c.lambda, &d, n)
+        }
+    };
+    c.p = add(&scale(&c.rz, F::splat(-eta), n), &c.nt.apply(&c.xi, n), n);
+}
+
+/// One kind of cone's Nesterov–Todd scalings, scaled points λ and their step frames; the
+/// lanes where s and z are inside.
+#[inline(always)]
+fn scale_cone<const N: usize>(c: &mut LaneCone<N>, n: usize) -> Mask {
+    let (nt, ok) = LaneNt::new(&c.s, &c.z, n);
+    c.nt = nt;
+    c.lambda = nt.apply(&c.z, n);
+    let (frame, inside) = LaneFrame::new(&c.lambda, n);
+    c.frame = frame;
+    ok.and(inside)
+}
+
+/// The scaled steps W⁻¹ds = ξ − W dz and W dz of one kind of cone, its ds, and the longest
+/// step keeping both s and z inside; the predictor's scaled steps are kept for the
+/// corrector.
+#[inline(always)]
+fn soc_step<const N: usize>(c: &mut LaneCone<N>, n: usize, affine: bool) -> F {
+    let wdz = c.nt.apply(&c.dz, n);
+    let ds_scaled = sub(&c.xi, &wdz, n);
+    c.ds = c.nt.apply(&ds_scaled, n);
+    let alpha = c
+        .frame
+        .max_step(&ds_scaled, n)
+        .min(c.frame.max_step(&wdz, n));
+    if affine {
+        c.ds_aff = ds_scaled;
+        c.dz_aff = wdz;
+    }
+    alpha
+}
+
+/// [`soc_step`] for a linear row; +∞ where the row is off.
+#[inline(always)]
+fn lp_step(r: &mut LaneRow, affine: bool) -> F {
+    let wdz = r.w * r.dz;
+    let ds_scaled = r.xi - wdz;
+    r.ds = r.w * ds_scaled * r.onf;
+    if affine {
+        r.ds_aff = ds_scaled;
+        r.dz_aff = wdz;
+    }
+    let alpha = max_step_lp(r.lambda, ds_scaled).min(max_step_lp(r.lambda, wdz));
+    F::select(r.on, alpha, F::splat(f64::INFINITY))
+}
+
+/// Passes to `sink` the rows of B_i with B_iᵀB_i = (MᵀW⁻²M)_ii for the contacts of a chunk
+/// (columns: forces from `col_f`, σ at `col_s`): the friction cone's, the objective cone's
+/// (its map `m_obj`, `n_obj` coordinates), then the linear rows any lane has.
+#[inline(always)]
+fn block_rows<K: Conic, const D: usize>(
+    ch: &PdChunk<D>,
+    m_obj: &[[f64; QR_COLS]; OBJ_N],
+    n_obj: usize,
+    col_f: usize,
+    col_s: usize,
+    mut sink: impl FnMut([F; QR_COLS]),
+) {
+    ch.fric.nt.inverse_rows(
+        D,
+        |k| {
+            let mut r = [F::zero(); QR_COLS];
+            r[col_f + SOC_ORDER[k]] = ch.sc[k];
+            r
+        },
+        &mut sink,
+    );
+    if K::OBJ_SOC {
+        ch.obj
+            .nt
+            .inverse_rows(n_obj, |k| m_obj[k].map(F::splat), &mut sink);
+    }
+    for (r, row) in ch.lp.iter().enumerate() {
+        if row.any {
+            let k = row.onf / row.w;
+            let mut v = [F::zero(); QR_COLS];
+            v[col_f + NORMAL] = k * LP_MF[r];
+            v[col_s] += k * LP_MS[r];
+            sink(v);
+        }
+    }
+}
+
+/// (A x)_r summed over the active lanes of a chunk, for a contact-matrix chunk `a`.
+#[inline(always)]
+fn a_times<const D: usize>(a: &[[F; D]; 6], x: &V<D>, n: usize, out: &mut Vector6<f64>) {
+    for r in 0..6 {
+        let mut s = a[r][0] * x[0];
+        for j in 1..D {
+            s += a[r][j] * x[j];
+        }
+        out[r] += s.sum(n);
+    }
+}
+
+/// Aᵀ y lane by lane.
+#[inline(always)]
+fn a_tr_times<const D: usize>(a: &[[F; D]; 6], y: &Vector6<f64>) -> V<D> {
+    std::array::from_fn(|j| {
+        let mut s = a[0][j] * y[0];
+        for r in 1..6 {
+            s += a[r][j] * y[r];
+        }
+        s
+    })
 }
 
 impl<C: ContactModel<D>, const D: usize> Group<C, D> {
-    /// Which linear rows each contact has.
+    /// Copies the contacts' cone scales and linear rows into the chunks (they may have
+    /// changed since the last solve).
     pub(super) fn pd_setup<K: Conic>(&mut self) {
-        for i in 0..self.len() {
-            let b = self.bounds[i];
-            let pd = &mut self.pd[i];
-            pd.lp[LP_OBJ].on = K::OBJ_LP;
-            pd.lp[LP_UPPER].on = b.max.is_finite();
-            pd.lp[LP_LOWER].on = b.min.is_finite();
+        for (c, ch) in self.pd.iter_mut().enumerate() {
+            for l in 0..W {
+                let i = c * W + l;
+                let Some(cone) = self.cones.get(i) else {
+                    for row in ch.lp.iter_mut() {
+                        row.on.0[l] = false;
+                    }
+                    continue;
+                };
+                let scale = cone.soc_scale();
+                for k in 0..D {
+                    ch.sc[k].0[l] = scale[SOC_ORDER[k]];
+                }
+                let b = self.bounds[i];
+                let mut on = [false; 3];
+                on[LP_OBJ] = K::OBJ_LP;
+                on[LP_UPPER] = b.max.is_finite();
+                on[LP_LOWER] = b.min.is_finite();
+                let mut h = [0.0; 3];
+                h[LP_UPPER] = b.max;
+                h[LP_LOWER] = -b.min;
+                for r in 0..3 {
+                    ch.lp[r].on.0[l] = on[r];
+                    ch.lp[r].h.0[l] = if on[r] { h[r] } else { 0.0 };
+                }
+            }
+            for row in ch.lp.iter_mut() {
+                row.onf = row.on.ones();
+                row.any = row.on.any(W);
+            }
         }
-    }
-
-    /// h of contact i's linear rows.
-    #[inline(always)]
-    fn lp_h(&self, i: usize) -> [f64; 3] {
-        let b = &self.bounds[i];
-        [0.0, b.max, -b.min]
     }
 
     /// Residuals r_x (blocks), r_z (cones) and the sums the global residuals need.
     fn pd_residuals<K: Conic>(&mut self, g: &PdGlobal, acc: &mut ResidualSums) {
-        let tau = g.tau;
-        let n = self.len();
-        let (cones, a_all, bounds) = (&self.cones[..n], &self.a[..n], &self.bounds[..n]);
-        for (i, pd) in self.pd[..n].iter_mut().enumerate() {
-            let lp_h = [0.0, bounds[i].max, -bounds[i].min];
-            let cone = &cones[i];
-            let sig = sigma_of::<K>(g.sigma, pd.xu);
-            let zl = lp_values(&pd.lp, |r| r.z);
-            let (mtz_f, mtz_s) = pull_back::<K, C, D>(cone, &pd.lp, &pd.fric.z, &pd.obj.z, &zl);
-            let a = &a_all[i];
-            pd.fric.rz = cone.soc_coords(&pd.xf) - pd.fric.s;
-            acc.rz2 += pd.fric.rz.norm_squared();
-            acc.sz += pd.fric.s.dot(&pd.fric.z);
-            acc.degree += 1.0;
-            if K::OBJ_SOC {
-                let h = K::obj_h::<D>();
-                pd.obj.rz = K::obj_map(&pd.xf, sig) + h * tau - pd.obj.s;
-                acc.rz2 += pd.obj.rz.norm_squared();
-                acc.sz += pd.obj.s.dot(&pd.obj.z);
-                acc.hz += h.dot(&pd.obj.z);
-                acc.degree += 1.0;
-            }
-            let fz = pd.xf[NORMAL];
-            for (r, row) in pd.lp.iter_mut().enumerate() {
-                if row.on {
-                    let mx = LP_MF[r] * fz + LP_MS[r] * sig;
-                    row.rz = mx + lp_h[r] * tau - row.s;
-                    acc.rz2 += row.rz * row.rz;
-                    acc.sz += row.s * row.z;
-                    acc.hz += lp_h[r] * row.z;
-                    acc.degree += 1.0;
+        let no = K::obj_dim(D);
+        let isa = self.isa;
+        let (pds, blocks) = (&mut self.pd, &self.blocks.chunks);
+        isa.run_fn(
+            #[inline(always)]
+            || {
+                let tau = g.tau;
+                for (ch, bc) in pds.iter_mut().zip(blocks) {
+                    let n = ch.n;
+                    let sig = sigma_of::<K>(g.sigma, ch.xu);
+                    let zl = [ch.lp[0].z, ch.lp[1].z, ch.lp[2].z];
+                    let (mtz_f, mtz_s) = pull_back::<K, D>(ch, &ch.fric.z, &ch.obj.z, zl);
+                    ch.fric.rz = sub(&soc_coords(&ch.sc, &ch.xf), &ch.fric.s, D);
+                    let mut rz2 = dot(&ch.fric.rz, &ch.fric.rz, D);
+                    let mut sz = dot(&ch.fric.s, &ch.fric.z, D);
+                    let mut hz = F::zero();
+                    let mut degree = n as f64;
+                    if K::OBJ_SOC {
+                        let h = obj_h_lanes::<K, D>();
+                        ch.obj.rz = sub(
+                            &add(
+                                &K::obj_map_lanes(&ch.xf, sig),
+                                &scale(&h, F::splat(tau), no),
+                                no,
+                            ),
+                            &ch.obj.s,
+                            no,
+                        );
+                        rz2 += dot(&ch.obj.rz, &ch.obj.rz, no);
+                        sz += dot(&ch.obj.s, &ch.obj.z, no);
+                        hz += dot(&h, &ch.obj.z, no);
+                        degree += n as f64;
+                    }
+                    let fz = ch.xf[NORMAL];
+                    for (r, row) in ch.lp.iter_mut().enumerate().filter(|(_, r)| r.any) {
+                        let mx = LP_MF[r] * fz + LP_MS[r] * sig;
+                        row.rz = (mx + row.h * tau - row.s) * row.onf;
+                        rz2 += row.rz * row.rz;
+                        sz += row.s * row.z * row.onf;
+                        hz += row.h * row.z;
+                        degree += row.onf.sum(n);
+                    }
+                    ch.rx = sub(&a_tr_times(&bc.a, &g.y), &mtz_f, D);
+                    let mut rx2 = dot(&ch.rx, &ch.rx, D);
+                    if K::SHARED_EPIGRAPH {
+                        acc.mtz_sigma += mtz_s.sum(n);
+                    } else {
+                        ch.rxu = tau - mtz_s;
+                        rx2 += ch.rxu * ch.rxu;
+                        acc.cx_local += ch.xu.sum(n);
+                    }
+                    acc.rz2 += rz2.sum(n);
+                    acc.sz += sz.sum(n);
+                    acc.hz += hz.sum(n);
+                    acc.rx2 += rx2.sum(n);
+                    acc.degree += degree;
+                    a_times(&bc.a, &ch.xf, n, &mut acc.af);
                 }
-            }
-            pd.rx = a.tr_mul(&g.y) - mtz_f;
-            acc.rx2 += pd.rx.norm_squared();
-            if K::SHARED_EPIGRAPH {
-                acc.mtz_sigma += mtz_s;
-            } else {
-                pd.rxu = tau - mtz_s;
-                acc.rx2 += pd.rxu * pd.rxu;
-                acc.cx_local += pd.xu;
-            }
-            acc.af += a * pd.xf;
-        }
+            },
+        )
     }
 
     /// Nesterov–Todd scalings and scaled points of every cone; false if an iterate left
     /// its cone.
     pub(super) fn pd_scale<K: Conic>(&mut self) -> bool {
-        for pd in self.pd.iter_mut() {
-            if !scale_cone(&mut pd.fric) || (K::OBJ_SOC && !scale_cone(&mut pd.obj)) {
-                return false;
-            }
-            for row in pd.lp.iter_mut().filter(|r| r.on) {
-                if !(row.s > 0.0 && row.z > 0.0) {
-                    return false;
+        let no = K::obj_dim(D);
+        let isa = self.isa;
+        let pds = &mut self.pd;
+        isa.run_fn(
+            #[inline(always)]
+            || {
+                for ch in pds.iter_mut() {
+                    let mut ok = scale_cone(&mut ch.fric, D);
+                    if K::OBJ_SOC {
+                        ok = ok.and(scale_cone(&mut ch.obj, no));
+                    }
+                    for row in ch.lp.iter_mut().filter(|r| r.any) {
+                        let inside = row.s.gt(F::zero()).and(row.z.gt(F::zero()));
+                        ok = ok.and(inside.or(row.on.not()));
+                        row.w = (row.s / row.z).sqrt();
+                        row.lambda = (row.s * row.z).sqrt();
+                    }
+                    if !ok.all(ch.n) {
+                        return false;
+                    }
                 }
-                row.w = (row.s / row.z).sqrt();
-                row.lambda = (row.s * row.z).sqrt();
-            }
-        }
-        true
+                true
+            },
+        )
     }
 
     /// Sets every scaling to the identity (for the initial point's least-squares solves).
     fn pd_identity_scaling(&mut self) {
-        for pd in self.pd.iter_mut() {
-            pd.fric.nt = Nt::identity();
-            pd.obj.nt = Nt::identity();
-            for row in pd.lp.iter_mut() {
-                row.w = 1.0;
+        for ch in self.pd.iter_mut() {
+            ch.fric.nt = LaneNt::identity();
+            ch.obj.nt = LaneNt::identity();
+            for row in ch.lp.iter_mut().filter(|r| r.any) {
+                row.w = F::splat(1.0);
             }
         }
     }
 
-    /// Factors every block (MᵀW⁻²M)_ii from a QR factorisation of its cones' scaled rows
-    /// (`Nt::inverse_rows`), never forming the block itself: R gives the block's Cholesky
-    /// factor, its coupling with σ and its Schur complement directly. False if a block is
-    /// singular.
+    /// Factors every block (MᵀW⁻²M)_ii from its cones' scaled rows (`LaneNt::inverse_rows`),
+    /// never forming the block itself: the rows' R gives the block's Cholesky factor, its
+    /// coupling with σ and its Schur complement directly. R comes from the rows' Gram
+    /// matrix while the cones are well scaled, and from a QR factorisation of the rows
+    /// (lane by lane) where they are not. False if a block is singular.
     fn pd_factor<K: Conic>(&mut self, sums: &mut ReducedSums) -> bool {
         // Columns: a shared σ goes last (R's last row is then the Schur complement's square
         // root); a local σ goes first (R's trailing block is then the block with σ
@@ -491,106 +726,140 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
                 }
             }
         }
-        let n = self.len();
-        let (cones, a_all, pds) = (&self.cones[..n], &self.a[..n], &self.pd[..n]);
-        for (i, sc) in self.factor[..n].iter_mut().enumerate() {
-            let pd = &pds[i];
-            let cone = &cones[i];
-            let mut rows = RowStack::<QR_COLS>::new();
-            let scale = cone.soc_scale();
-            pd.fric.nt.inverse_rows(
-                D,
-                |k| {
-                    let mut r = [0.0; QR_COLS];
-                    let o = SOC_ORDER[k];
-                    r[col_f + o] = scale[o];
-                    r
-                },
-                &mut rows,
-            );
-            if K::OBJ_SOC {
-                pd.obj.nt.inverse_rows(n_obj, |k| m_obj[k], &mut rows);
-            }
-            for (r, row) in pd.lp.iter().enumerate() {
-                if row.on {
-                    let k = 1.0 / row.w;
-                    let mut v = [0.0; QR_COLS];
-                    v[col_f + NORMAL] = k * LP_MF[r];
-                    v[col_s] += k * LP_MS[r];
-                    rows.push(v);
+        let isa = self.isa;
+        let (pds, blocks) = (&self.pd, &mut self.blocks.chunks);
+        let ok = isa.run_fn(
+            #[inline(always)]
+            || {
+                for (ch, bc) in pds.iter().zip(blocks.iter_mut()) {
+                    let n = ch.n;
+                    let mut gram = LaneGram::<QR_COLS>::new(D + 1);
+                    block_rows::<K, D>(
+                        ch,
+                        &m_obj,
+                        n_obj,
+                        col_f,
+                        col_s,
+                        #[inline(always)]
+                        |r| gram.add(&r),
+                    );
+                    // While every cone is well scaled, the rows' Gram matrix and its Cholesky
+                    // factor (the same R, at a fraction of the cost) are accurate; the QR is
+                    // for cones whose scaling has run away (late iterations, contacts pinned
+                    // to a boundary).
+                    let mut well = ch.fric.nt.ep.le(F::splat(EXPLICIT_EP));
+                    if K::OBJ_SOC {
+                        well = well.and(ch.obj.nt.ep.le(F::splat(EXPLICIT_EP)));
+                    }
+                    let (mut rr, good) = gram.cholesky_r();
+                    let redo = well.and(good).not().and(ch.act);
+                    if redo.any(n) {
+                        for l in 0..n {
+                            if !redo.0[l] {
+                                continue;
+                            }
+                            let mut rows = RowStack::<QR_COLS>::new();
+                            block_rows::<K, D>(ch, &m_obj, n_obj, col_f, col_s, |r| {
+                                push_lane(&mut rows, &r, l)
+                            });
+                            let Some(r) = rows.qr_r(D + 1) else {
+                                return false;
+                            };
+                            for (dst, src) in rr.iter_mut().zip(r) {
+                                for (d, s) in dst.iter_mut().zip(src) {
+                                    d.0[l] = s;
+                                }
+                            }
+                        }
+                    }
+                    let mut bad = Mask::default();
+                    for k in 0..D {
+                        let d = rr[col_f + k][col_f + k];
+                        bad = bad.or(d.is_finite().and(d.gt(F::zero()).or(d.lt(F::zero()))).not());
+                    }
+                    if bad.and(ch.act).any(n) {
+                        return false;
+                    }
+                    for a in 0..D {
+                        for b in 0..D {
+                            bc.l[a][b] = if b <= a {
+                                rr[col_f + b][col_f + a]
+                            } else {
+                                F::zero()
+                            };
+                        }
+                    }
+                    if K::SHARED_EPIGRAPH {
+                        for a in 0..D {
+                            bc.z[a] = rr[a][D];
+                        }
+                        bc.hss = rr[D][D] * rr[D][D];
+                        bc.schur_given = Mask::all_set();
+                    } else {
+                        let r00 = rr[0][0];
+                        for a in 0..D {
+                            bc.hfu[a] = r00 * rr[0][1 + a];
+                        }
+                        bc.huu = r00 * r00;
+                    }
                 }
-            }
-            // While every cone is well scaled, the rows' Gram matrix and its Cholesky factor
-            // (the same R, at a fraction of the cost) are accurate; the QR is for cones
-            // whose scaling has run away (late iterations, contacts pinned to a boundary).
-            let well_scaled =
-                pd.fric.nt.ep <= EXPLICIT_EP && (!K::OBJ_SOC || pd.obj.nt.ep <= EXPLICIT_EP);
-            let rr = match well_scaled.then(|| rows.cholesky_r(D + 1)).flatten() {
-                Some(r) => r,
-                None => match rows.qr_r(D + 1) {
-                    Some(r) => r,
-                    None => return false,
-                },
-            };
-            let l = SMatrix::<f64, D, D>::from_fn(|a, b| rr[col_f + b][col_f + a]);
-            let ok = if K::SHARED_EPIGRAPH {
-                let z = SVector::<f64, D>::from_fn(|a, _| rr[a][D]);
-                sc.set_factor(&l, &a_all[i], None, Some((&z, rr[D][D] * rr[D][D])), sums)
-            } else {
-                let r00 = rr[0][0];
-                let hfu = SVector::<f64, D>::from_fn(|a, _| r00 * rr[0][1 + a]);
-                let local = Local {
-                    hfu,
-                    huu: r00 * r00,
-                };
-                sc.set_factor(&l, &a_all[i], Some(local), None, sums)
-            };
-            if !ok {
-                return false;
-            }
+                true
+            },
+        );
+        if !ok {
+            return false;
         }
+        self.blocks
+            .finish_factors(isa, K::SHARED_EPIGRAPH, !K::SHARED_EPIGRAPH, sums);
         true
     }
 
     /// Sets every block's first-row right-hand side q1 for `rhs` (the global parts are the
     /// caller's): −c, −ηr_x, 0 or +c; the force part of c is zero, its σ part one.
     pub(super) fn pd_set_q1<K: Conic>(&mut self, rhs: Rhs) {
-        for pd in self.pd.iter_mut() {
+        for ch in self.pd.iter_mut() {
             let (q1, q1u) = match rhs {
-                Rhs::Constant => (SVector::zeros(), -1.0),
-                Rhs::Step { eta } => (-pd.rx * eta, -pd.rxu * eta),
-                Rhs::InitPrimal => (SVector::zeros(), 0.0),
-                Rhs::InitDual => (SVector::zeros(), 1.0),
+                Rhs::Constant => (zeros(), F::splat(-1.0)),
+                Rhs::Step { eta } => (scale(&ch.rx, F::splat(-eta), D), ch.rxu * -eta),
+                Rhs::InitPrimal => (zeros(), F::zero()),
+                Rhs::InitDual => (zeros(), F::splat(1.0)),
             };
-            pd.q1 = q1;
-            pd.q1u = if K::SHARED_EPIGRAPH { 0.0 } else { q1u };
+            ch.q1 = q1;
+            ch.q1u = if K::SHARED_EPIGRAPH { F::zero() } else { q1u };
         }
     }
 
     /// Forward solves of every block's right-hand side q1 + MᵀW⁻²p; returns the σ part of
     /// MᵀW⁻²p summed over contacts (for a shared σ).
     fn pd_forward<K: Conic>(&mut self, sums: &mut RhsSums) -> f64 {
-        let mut shared = 0.0;
-        let n = self.len();
-        let (cones, pds) = (&self.cones[..n], &self.pd[..n]);
-        for (i, sc) in self.factor[..n].iter_mut().enumerate() {
-            let pd = &pds[i];
-            // W⁻² p per cone, pulled back by Mᵀ.
-            let wf = pd.fric.nt.apply_inv2(&pd.fric.p);
-            let wo = if K::OBJ_SOC {
-                pd.obj.nt.apply_inv2(&pd.obj.p)
-            } else {
-                SVector::zeros()
-            };
-            let wl = lp_values(&pd.lp, |r| r.p / (r.w * r.w));
-            let (bf, bs) = pull_back::<K, C, D>(&cones[i], &pd.lp, &wf, &wo, &wl);
-            let bf = bf + pd.q1;
-            if K::SHARED_EPIGRAPH {
-                shared += bs;
-            }
-            let bu = bs + pd.q1u;
-            sc.forward_rhs(&bf, bu, K::SHARED_EPIGRAPH, !K::SHARED_EPIGRAPH, sums);
-        }
+        let no = K::obj_dim(D);
+        let isa = self.isa;
+        let (pds, blocks) = (&self.pd, &mut self.blocks.chunks);
+        let shared = isa.run_fn(
+            #[inline(always)]
+            || {
+                let mut shared = 0.0;
+                for (ch, bc) in pds.iter().zip(blocks.iter_mut()) {
+                    // W⁻² p per cone, pulled back by Mᵀ.
+                    let wf = ch.fric.nt.apply_inv2(&ch.fric.p, D);
+                    let wo = if K::OBJ_SOC {
+                        ch.obj.nt.apply_inv2(&ch.obj.p, no)
+                    } else {
+                        zeros()
+                    };
+                    let wl = ch.lp.map(|r| r.p / (r.w * r.w));
+                    let (bf, bs) = pull_back::<K, D>(ch, &wf, &wo, wl);
+                    bc.rho = add(&bf, &ch.q1, D);
+                    if K::SHARED_EPIGRAPH {
+                        shared += bs.sum(ch.n);
+                    }
+                    bc.bu = bs + ch.q1u;
+                }
+                shared
+            },
+        );
+        self.blocks
+            .forward(isa, K::SHARED_EPIGRAPH, !K::SHARED_EPIGRAPH, sums);
         shared
     }
 
@@ -607,84 +876,101 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         first: bool,
         acc: &mut RefineSums,
     ) -> f64 {
-        let mut e2 = 0.0;
-        let n = self.len();
-        let (cones, a_all, factor) = (&self.cones[..n], &self.a[..n], &self.factor[..n]);
-        for (i, pd) in self.pd[..n].iter_mut().enumerate() {
-            let cone = &cones[i];
-            let (dx, du) = (factor[i].dx, factor[i].du);
-            let zl = lp_values(&pd.lp, |r| r.dz);
-            let (mtdz_f, mtdz_s) = pull_back::<K, C, D>(cone, &pd.lp, &pd.fric.dz, &pd.obj.dz, &zl);
-            let a = &a_all[i];
-            acc.adx += a * dx;
-            let dsig = sigma_of::<K>(dsigma, du);
-            if first {
-                acc.rhs2 += pd.q1.norm_squared()
-                    + pd.q1u * pd.q1u
-                    + pd.fric.p.norm_squared()
-                    + pd.obj.p.norm_squared()
-                    + pd.lp
-                        .iter()
-                        .filter(|r| r.on)
-                        .map(|r| r.p * r.p)
-                        .sum::<f64>();
-            }
-            let e1 = pd.q1 - (a.tr_mul(dy) - mtdz_f);
-            e2 += e1.norm_squared();
-            pd.q1 = e1;
-            if K::SHARED_EPIGRAPH {
-                acc.mtdz_sigma += mtdz_s;
-            } else {
-                pd.q1u += mtdz_s;
-                e2 += pd.q1u * pd.q1u;
-            }
-            let ef = pd.fric.p - (cone.soc_coords(&dx) + pd.fric.nt.apply2(&pd.fric.dz));
-            e2 += ef.norm_squared();
-            pd.fric.p = ef;
-            if K::OBJ_SOC {
-                let eo = pd.obj.p - (K::obj_map(&dx, dsig) + pd.obj.nt.apply2(&pd.obj.dz));
-                e2 += eo.norm_squared();
-                pd.obj.p = eo;
-            }
-            for (r, row) in pd.lp.iter_mut().enumerate() {
-                if row.on {
-                    let mdx = LP_MF[r] * dx[NORMAL] + LP_MS[r] * dsig;
-                    let e = row.p - (mdx + row.w * row.w * row.dz);
-                    e2 += e * e;
-                    row.p = e;
+        let no = K::obj_dim(D);
+        let isa = self.isa;
+        let (pds, blocks) = (&mut self.pd, &self.blocks.chunks);
+        isa.run_fn(
+            #[inline(always)]
+            || {
+                let mut e2 = 0.0;
+                for (ch, bc) in pds.iter_mut().zip(blocks) {
+                    let n = ch.n;
+                    let (dx, du) = (ch.dx, ch.du);
+                    let zl = [ch.lp[0].dz, ch.lp[1].dz, ch.lp[2].dz];
+                    let (mtdz_f, mtdz_s) = pull_back::<K, D>(ch, &ch.fric.dz, &ch.obj.dz, zl);
+                    a_times(&bc.a, &dx, n, &mut acc.adx);
+                    let dsig = sigma_of::<K>(dsigma, du);
+                    if first {
+                        let mut r2 = dot(&ch.q1, &ch.q1, D)
+                            + ch.q1u * ch.q1u
+                            + dot(&ch.fric.p, &ch.fric.p, D)
+                            + dot(&ch.obj.p, &ch.obj.p, no);
+                        for row in ch.lp.iter().filter(|r| r.any) {
+                            r2 += row.p * row.p * row.onf;
+                        }
+                        acc.rhs2 += r2.sum(n);
+                    }
+                    let e1 = sub(&ch.q1, &sub(&a_tr_times(&bc.a, dy), &mtdz_f, D), D);
+                    let mut e = dot(&e1, &e1, D);
+                    ch.q1 = e1;
+                    if K::SHARED_EPIGRAPH {
+                        acc.mtdz_sigma += mtdz_s.sum(n);
+                    } else {
+                        ch.q1u += mtdz_s;
+                        e += ch.q1u * ch.q1u;
+                    }
+                    let ef = sub(
+                        &ch.fric.p,
+                        &add(
+                            &soc_coords(&ch.sc, &dx),
+                            &ch.fric.nt.apply2(&ch.fric.dz, D),
+                            D,
+                        ),
+                        D,
+                    );
+                    e += dot(&ef, &ef, D);
+                    ch.fric.p = ef;
+                    if K::OBJ_SOC {
+                        let eo = sub(
+                            &ch.obj.p,
+                            &add(
+                                &K::obj_map_lanes(&dx, dsig),
+                                &ch.obj.nt.apply2(&ch.obj.dz, no),
+                                no,
+                            ),
+                            no,
+                        );
+                        e += dot(&eo, &eo, no);
+                        ch.obj.p = eo;
+                    }
+                    for (r, row) in ch.lp.iter_mut().enumerate().filter(|(_, r)| r.any) {
+                        let mdx = LP_MF[r] * dx[NORMAL] + LP_MS[r] * dsig;
+                        let er = (row.p - (mdx + row.w * row.w * row.dz)) * row.onf;
+                        e += er * er;
+                        row.p = er;
+                    }
+                    e2 += e.sum(n);
+                    if first {
+                        ch.acc_dx = dx;
+                        ch.acc_du = du;
+                        ch.fric.acc_dz = ch.fric.dz;
+                        ch.obj.acc_dz = ch.obj.dz;
+                        for row in ch.lp.iter_mut().filter(|r| r.any) {
+                            row.acc_dz = row.dz;
+                        }
+                    } else {
+                        ch.acc_dx = add(&ch.acc_dx, &dx, D);
+                        ch.acc_du += du;
+                        ch.fric.acc_dz = add(&ch.fric.acc_dz, &ch.fric.dz, D);
+                        ch.obj.acc_dz = add(&ch.obj.acc_dz, &ch.obj.dz, no);
+                        for row in ch.lp.iter_mut().filter(|r| r.any) {
+                            row.acc_dz += row.dz;
+                        }
+                    }
                 }
-            }
-            if first {
-                pd.acc_dx = dx;
-                pd.acc_du = du;
-                pd.fric.acc_dz = pd.fric.dz;
-                pd.obj.acc_dz = pd.obj.dz;
-                for row in pd.lp.iter_mut() {
-                    row.acc_dz = row.dz;
-                }
-            } else {
-                pd.acc_dx += dx;
-                pd.acc_du += du;
-                pd.fric.acc_dz += pd.fric.dz;
-                pd.obj.acc_dz += pd.obj.dz;
-                for row in pd.lp.iter_mut() {
-                    row.acc_dz += row.dz;
-                }
-            }
-        }
-        e2
+                e2
+            },
+        )
     }
 
     /// The accumulated steps become the solve's result.
     fn pd_take_refined(&mut self) {
-        for i in 0..self.len() {
-            let pd = &mut self.pd[i];
-            let sc = &mut self.factor[i];
-            sc.dx = pd.acc_dx;
-            sc.du = pd.acc_du;
-            pd.fric.dz = pd.fric.acc_dz;
-            pd.obj.dz = pd.obj.acc_dz;
-            for row in pd.lp.iter_mut() {
+        for ch in self.pd.iter_mut() {
+            ch.dx = ch.acc_dx;
+            ch.du = ch.acc_du;
+            ch.fric.dz = ch.fric.acc_dz;
+            ch.obj.dz = ch.obj.acc_dz;
+            for row in ch.lp.iter_mut().filter(|r| r.any) {
                 row.dz = row.acc_dz;
             }
         }
@@ -692,46 +978,55 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
 
     /// Back-substitutes the block steps and every cone's dz = W⁻²(p − M dx).
     fn pd_back<K: Conic>(&mut self, dsigma: f64, dy: &Vector6<f64>) {
-        for i in 0..self.len() {
-            let cone = self.cones[i];
-            let sc = &mut self.factor[i];
-            sc.back_substitute(dsigma, dy, K::SHARED_EPIGRAPH, !K::SHARED_EPIGRAPH);
-            let (dx, du) = (sc.dx, sc.du);
-            let pd = &mut self.pd[i];
-            let dsig = sigma_of::<K>(dsigma, du);
-            pd.fric.dz = pd.fric.nt.apply_inv2(&(pd.fric.p - cone.soc_coords(&dx)));
-            if K::OBJ_SOC {
-                pd.obj.dz = pd.obj.nt.apply_inv2(&(pd.obj.p - K::obj_map(&dx, dsig)));
-            }
-            for r in 0..3 {
-                let row = &mut pd.lp[r];
-                if row.on {
-                    let mdx = LP_MF[r] * dx[NORMAL] + LP_MS[r] * dsig;
-                    row.dz = (row.p - mdx) / (row.w * row.w);
+        let no = K::obj_dim(D);
+        let isa = self.isa;
+        self.blocks
+            .back(isa, dsigma, dy, K::SHARED_EPIGRAPH, !K::SHARED_EPIGRAPH);
+        let (pds, blocks) = (&mut self.pd, &self.blocks.chunks);
+        isa.run_fn(
+            #[inline(always)]
+            || {
+                for (ch, bc) in pds.iter_mut().zip(blocks) {
+                    ch.dx = bc.dx;
+                    ch.du = bc.du;
+                    let dsig = sigma_of::<K>(dsigma, ch.du);
+                    ch.fric.dz = ch
+                        .fric
+                        .nt
+                        .apply_inv2(&sub(&ch.fric.p, &soc_coords(&ch.sc, &ch.dx), D), D);
+                    if K::OBJ_SOC {
+                        ch.obj.dz = ch
+                            .obj
+                            .nt
+                            .apply_inv2(&sub(&ch.obj.p, &K::obj_map_lanes(&ch.dx, dsig), no), no);
+                    }
+                    let fz = ch.dx[NORMAL];
+                    for (r, row) in ch.lp.iter_mut().enumerate().filter(|(_, r)| r.any) {
+                        let mdx = LP_MF[r] * fz + LP_MS[r] * dsig;
+                        row.dz = (row.p - mdx) / (row.w * row.w) * row.onf;
+                    }
                 }
-            }
-        }
+            },
+        )
     }
 
     /// Sets every cone's p for a constant right-hand side (−h, or 0 for the dual initial
     /// point).
     fn pd_set_constant_p<K: Conic>(&mut self, rhs: Rhs) {
-        for i in 0..self.len() {
-            let lp_h = self.lp_h(i);
-            let pd = &mut self.pd[i];
+        for ch in self.pd.iter_mut() {
             match rhs {
                 Rhs::Constant | Rhs::InitPrimal => {
-                    pd.fric.p = SVector::zeros();
-                    pd.obj.p = -K::obj_h::<D>();
-                    for (row, h) in pd.lp.iter_mut().zip(lp_h) {
-                        row.p = -h;
+                    ch.fric.p = zeros();
+                    ch.obj.p = scale(&obj_h_lanes::<K, D>(), F::splat(-1.0), OBJ_N);
+                    for row in ch.lp.iter_mut().filter(|r| r.any) {
+                        row.p = -row.h;
                     }
                 }
                 Rhs::InitDual => {
-                    pd.fric.p = SVector::zeros();
-                    pd.obj.p = SVector::zeros();
-                    for row in pd.lp.iter_mut() {
-                        row.p = 0.0;
+                    ch.fric.p = zeros();
+                    ch.obj.p = zeros();
+                    for row in ch.lp.iter_mut().filter(|r| r.any) {
+                        row.p = F::zero();
                     }
                 }
                 Rhs::Step { .. } => unreachable!("step right-hand sides come from ξ"),
@@ -742,42 +1037,64 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
     /// Sets every cone's ξ and p = −ηr_z + Wξ for a step: the predictor (`corrector` None:
     /// ξ = −λ) or the corrector (ξ = λ \ (−λ∘λ − ds_aff∘dz_aff + σμe)).
     pub(super) fn pd_set_step_p<K: Conic>(&mut self, eta: f64, corrector: Option<f64>) {
-        for pd in self.pd.iter_mut() {
-            set_soc_step_p(&mut pd.fric, eta, corrector);
-            if K::OBJ_SOC {
-                set_soc_step_p(&mut pd.obj, eta, corrector);
-            }
-            for row in pd.lp.iter_mut().filter(|r| r.on) {
-                row.xi = match corrector {
-                    None => -row.lambda,
-                    Some(sm) => {
-                        (-row.lambda * row.lambda - row.ds_aff * row.dz_aff + sm) / row.lambda
+        let no = K::obj_dim(D);
+        let isa = self.isa;
+        let pds = &mut self.pd;
+        isa.run_fn(
+            #[inline(always)]
+            || {
+                for ch in pds.iter_mut() {
+                    set_soc_step_p(&mut ch.fric, D, eta, corrector);
+                    if K::OBJ_SOC {
+                        set_soc_step_p(&mut ch.obj, no, eta, corrector);
                     }
-                };
-                row.p = -eta * row.rz + row.w * row.xi;
-            }
-        }
+                    for row in ch.lp.iter_mut().filter(|r| r.any) {
+                        row.xi = match corrector {
+                            None => -row.lambda,
+                            Some(sm) => {
+                                (-row.lambda * row.lambda - row.ds_aff * row.dz_aff + sm)
+                                    / row.lambda
+                            }
+                        };
+                        row.p = (-eta * row.rz + row.w * row.xi) * row.onf;
+                    }
+                }
+            },
+        )
     }
 
     /// Initial point: s = −dz of the primal least-squares solve (s = h + Mx), or z = −dz of
-    /// the dual one (z = Mμ); `primal` says which. Also takes x from the primal solve.
+    /// the dual one (z = Mμ); `primal` says which. Also takes x from the primal solve. Lanes
+    /// without a contact, and rows a contact does not have, stay at e.
     fn pd_take_initial(&mut self, primal: bool) {
-        for i in 0..self.len() {
-            let sc = self.factor[i];
-            let pd = &mut self.pd[i];
+        let one = F::splat(1.0);
+        for ch in self.pd.iter_mut() {
+            let act = ch.act;
+            let pick = |v: F, e: F| F::select(act, v, e);
+            let e_or = |dz: &[F]| -> [F; OBJ_N] {
+                std::array::from_fn(|k| {
+                    let e = if k == 0 { one } else { F::zero() };
+                    dz.get(k).map_or(e, |&d| pick(-d, e))
+                })
+            };
+            let fric: [F; OBJ_N] = e_or(&ch.fric.dz);
+            let obj = e_or(&ch.obj.dz);
+            let fric: V<D> = std::array::from_fn(|k| fric[k]);
             if primal {
-                pd.xf = sc.dx;
-                pd.xu = sc.du;
-                pd.fric.s = -pd.fric.dz;
-                pd.obj.s = -pd.obj.dz;
-                for row in pd.lp.iter_mut() {
-                    row.s = -row.dz;
-                }
+                ch.xf = std::array::from_fn(|k| pick(ch.dx[k], F::zero()));
+                ch.xu = pick(ch.du, F::zero());
+                ch.fric.s = fric;
+                ch.obj.s = obj;
             } else {
-                pd.fric.z = -pd.fric.dz;
-                pd.obj.z = -pd.obj.dz;
-                for row in pd.lp.iter_mut() {
-                    row.z = -row.dz;
+                ch.fric.z = fric;
+                ch.obj.z = obj;
+            }
+            for row in ch.lp.iter_mut().filter(|r| r.any) {
+                let v = F::select(row.on.and(act), -row.dz, one);
+                if primal {
+                    row.s = v;
+                } else {
+                    row.z = v;
                 }
             }
         }
@@ -785,38 +1102,43 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
 
     /// The largest −(smallest eigenvalue) of the initial s (`primal`) or z over all cones.
     fn pd_initial_violation<K: Conic>(&self, primal: bool) -> f64 {
+        let no = K::obj_dim(D);
         let mut v = f64::NEG_INFINITY;
-        for pd in &self.pd {
-            let u = if primal { pd.fric.s } else { pd.fric.z };
-            v = v.max(-soc::min_eig(&u));
+        for ch in &self.pd {
+            let n = ch.n;
+            let u = if primal { ch.fric.s } else { ch.fric.z };
+            let mut worst = -min_eig(&u, D);
             if K::OBJ_SOC {
-                let u = if primal { pd.obj.s } else { pd.obj.z };
-                v = v.max(-soc::min_eig(&u));
+                let u = if primal { ch.obj.s } else { ch.obj.z };
+                worst = worst.max(-min_eig(&u, no));
             }
-            for row in pd.lp.iter().filter(|r| r.on) {
-                v = v.max(-(if primal { row.s } else { row.z }));
+            for row in ch.lp.iter().filter(|r| r.any) {
+                let x = if primal { row.s } else { row.z };
+                worst = worst.max(F::select(row.on, -x, F::splat(f64::NEG_INFINITY)));
             }
+            v = v.max(worst.max_of(n));
         }
         v
     }
 
     /// Adds `shift`·e to every cone's s (`primal`) or z.
     fn pd_shift<K: Conic>(&mut self, primal: bool, shift: f64) {
-        for pd in self.pd.iter_mut() {
+        for ch in self.pd.iter_mut() {
             let (f, o) = if primal {
-                (&mut pd.fric.s, &mut pd.obj.s)
+                (&mut ch.fric.s, &mut ch.obj.s)
             } else {
-                (&mut pd.fric.z, &mut pd.obj.z)
+                (&mut ch.fric.z, &mut ch.obj.z)
             };
             f[0] += shift;
             if K::OBJ_SOC {
                 o[0] += shift;
             }
-            for row in pd.lp.iter_mut().filter(|r| r.on) {
+            for row in ch.lp.iter_mut().filter(|r| r.any) {
+                let add = row.onf * shift;
                 if primal {
-                    row.s += shift;
+                    row.s += add;
                 } else {
-                    row.z += shift;
+                    row.z += add;
                 }
             }
         }
@@ -824,51 +1146,61 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
 
     /// c, h and the cone parts of one solve's result: (cᵀdx local part, hᵀdz).
     fn pd_dot_ch<K: Conic>(&self) -> (f64, f64) {
+        let no = K::obj_dim(D);
         let mut cx = 0.0;
         let mut hz = 0.0;
-        for i in 0..self.len() {
-            let lp_h = self.lp_h(i);
-            let pd = &self.pd[i];
+        let h = obj_h_lanes::<K, D>();
+        for ch in &self.pd {
+            let n = ch.n;
             if !K::SHARED_EPIGRAPH {
-                cx += self.factor[i].du;
+                cx += ch.du.sum(n);
             }
+            let mut t = F::zero();
             if K::OBJ_SOC {
-                hz += K::obj_h::<D>().dot(&pd.obj.dz);
+                t = dot(&h, &ch.obj.dz, no);
             }
-            for (row, h) in pd.lp.iter().zip(lp_h) {
-                if row.on {
-                    hz += h * row.dz;
-                }
+            for row in ch.lp.iter().filter(|r| r.any) {
+                t += row.h * row.dz;
             }
+            hz += t.sum(n);
         }
         (cx, hz)
     }
 
     /// Σ ‖W dz‖² over the cones of the current solve.
     fn pd_wdz2<K: Conic>(&self) -> f64 {
-        let mut q = 0.0;
-        for pd in &self.pd {
-            q += pd.fric.nt.apply(&pd.fric.dz).norm_squared();
-            if K::OBJ_SOC {
-                q += pd.obj.nt.apply(&pd.obj.dz).norm_squared();
-            }
-            for row in pd.lp.iter().filter(|r| r.on) {
-                q += (row.w * row.dz) * (row.w * row.dz);
-            }
-        }
-        q
+        let no = K::obj_dim(D);
+        let isa = self.isa;
+        isa.run_fn(
+            #[inline(always)]
+            || {
+                let mut q = 0.0;
+                for ch in &self.pd {
+                    let w = ch.fric.nt.apply(&ch.fric.dz, D);
+                    let mut t = dot(&w, &w, D);
+                    if K::OBJ_SOC {
+                        let w = ch.obj.nt.apply(&ch.obj.dz, no);
+                        t += dot(&w, &w, no);
+                    }
+                    for row in ch.lp.iter().filter(|r| r.any) {
+                        let w = row.w * row.dz;
+                        t += w * w;
+                    }
+                    q += t.sum(ch.n);
+                }
+                q
+            },
+        )
     }
 
     /// Saves the current solve as the constant solve (block steps and dz).
     fn pd_save_constant(&mut self) {
-        for i in 0..self.len() {
-            let sc = &self.factor[i];
-            let pd = &mut self.pd[i];
-            pd.x1 = sc.dx;
-            pd.x1u = sc.du;
-            pd.fric.dz1 = pd.fric.dz;
-            pd.obj.dz1 = pd.obj.dz;
-            for row in pd.lp.iter_mut() {
+        for ch in self.pd.iter_mut() {
+            ch.x1 = ch.dx;
+            ch.x1u = ch.du;
+            ch.fric.dz1 = ch.fric.dz;
+            ch.obj.dz1 = ch.obj.dz;
+            for row in ch.lp.iter_mut().filter(|r| r.any) {
                 row.dz1 = row.dz;
             }
         }
@@ -876,15 +1208,15 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
 
     /// Adds dτ times the constant solve to the current one: the full step's dx and dz.
     fn pd_combine(&mut self, dtau: f64) {
-        for i in 0..self.len() {
-            let sc = &mut self.factor[i];
-            let pd = &mut self.pd[i];
-            sc.dx += pd.x1 * dtau;
-            sc.du += pd.x1u * dtau;
-            pd.fric.dz += pd.fric.dz1 * dtau;
-            pd.obj.dz += pd.obj.dz1 * dtau;
-            for row in pd.lp.iter_mut() {
-                row.dz += row.dz1 * dtau;
+        let no = OBJ_N;
+        let k = F::splat(dtau);
+        for ch in self.pd.iter_mut() {
+            axpy(&mut ch.dx, &ch.x1, k, D);
+            ch.du += ch.x1u * k;
+            axpy(&mut ch.fric.dz, &ch.fric.dz1, k, D);
+            axpy(&mut ch.obj.dz, &ch.obj.dz1, k, no);
+            for row in ch.lp.iter_mut().filter(|r| r.any) {
+                row.dz += row.dz1 * k;
             }
         }
     }
@@ -892,92 +1224,83 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
     /// With the full step's dz known: every cone's scaled steps, its ds, and the longest step
     /// keeping every cone inside (`affine`: keep the scaled steps for the corrector).
     fn pd_step_length<K: Conic>(&mut self, affine: bool) -> f64 {
-        let mut alpha = f64::INFINITY;
-        for pd in self.pd.iter_mut() {
-            alpha = alpha.min(soc_step(&mut pd.fric, affine));
-            if K::OBJ_SOC {
-                alpha = alpha.min(soc_step(&mut pd.obj, affine));
-            }
-            for row in pd.lp.iter_mut().filter(|r| r.on) {
-                alpha = alpha.min(lp_step(row, affine));
-            }
-        }
-        alpha
+        let no = K::obj_dim(D);
+        let isa = self.isa;
+        let pds = &mut self.pd;
+        isa.run_fn(
+            #[inline(always)]
+            || {
+                let mut alpha = f64::INFINITY;
+                for ch in pds.iter_mut() {
+                    let mut a = soc_step(&mut ch.fric, D, affine);
+                    if K::OBJ_SOC {
+                        a = a.min(soc_step(&mut ch.obj, no, affine));
+                    }
+                    for row in ch.lp.iter_mut().filter(|r| r.any) {
+                        a = a.min(lp_step(row, affine));
+                    }
+                    alpha = alpha.min(a.min_of(ch.n));
+                }
+                alpha
+            },
+        )
     }
 
-    /// Moves every cone and block by α along the step.
+    /// Moves every cone and block by α along the step (lanes without a contact stay).
     fn pd_update(&mut self, alpha: f64) {
-        for i in 0..self.len() {
-            let sc = &self.factor[i];
-            let pd = &mut self.pd[i];
-            pd.xf += sc.dx * alpha;
-            pd.xu += sc.du * alpha;
-            pd.fric.s += pd.fric.ds * alpha;
-            pd.fric.z += pd.fric.dz * alpha;
-            pd.obj.s += pd.obj.ds * alpha;
-            pd.obj.z += pd.obj.dz * alpha;
-            for row in pd.lp.iter_mut().filter(|r| r.on) {
-                row.s += row.ds * alpha;
-                row.z += row.dz * alpha;
+        let no = OBJ_N;
+        for ch in self.pd.iter_mut() {
+            let a = F::select(ch.act, F::splat(alpha), F::zero());
+            axpy(&mut ch.xf, &ch.dx, a, D);
+            ch.xu += ch.du * a;
+            axpy(&mut ch.fric.s, &ch.fric.ds, a, D);
+            axpy(&mut ch.fric.z, &ch.fric.dz, a, D);
+            axpy(&mut ch.obj.s, &ch.obj.ds, a, no);
+            axpy(&mut ch.obj.z, &ch.obj.dz, a, no);
+            for row in ch.lp.iter_mut().filter(|r| r.any) {
+                row.s += row.ds * a;
+                row.z += row.dz * a;
             }
         }
     }
-}
 
-/// ξ and p = −ηr_z + Wξ of one cone for a step (see [`Group::pd_set_step_p`]).
-#[inline(always)]
-fn set_soc_step_p<const N: usize>(c: &mut SocCone<N>, eta: f64, corrector: Option<f64>) {
-    c.xi = match corrector {
-        None => -c.lambda,
-        Some(sm) => {
-            let mut d = -soc::jordan(&c.lambda, &c.lambda) - soc::jordan(&c.ds_aff, &c.dz_aff);
-            d[0] += sm;
-            soc::jordan_solve(&c.lambda, &d)
+    /// Contact `i`'s primal–dual solve, as the dense system of `dense_kkt.rs` reads it.
+    pub(super) fn pd_view(&self, i: usize) -> PdView<D> {
+        let (ch, l) = (&self.pd[i / W], i % W);
+        let cone = |c: &LaneCone<D>| ConeView {
+            nt: c.nt.lane(l),
+            p: lane(&c.p, l),
+            dz: lane(&c.dz, l),
+        };
+        let obj = &ch.obj;
+        PdView {
+            q1: lane(&ch.q1, l),
+            q1u: ch.q1u.0[l],
+            dx: lane(&ch.dx, l),
+            du: ch.du.0[l],
+            fric: cone(&ch.fric),
+            obj: ConeView {
+                nt: obj.nt.lane(l),
+                p: lane(&obj.p, l),
+                dz: lane(&obj.dz, l),
+            },
+            lp: ch.lp.map(|r| RowView {
+                on: r.on.0[l],
+                w: r.w.0[l],
+                p: r.p.0[l],
+                dz: r.dz.0[l],
+            }),
         }
-    };
-    c.p = -c.rz * eta + c.nt.apply(&c.xi);
-}
-
-/// One cone's Nesterov–Todd scaling, scaled point λ and λ's step frame; false if s or z
-/// has left the cone.
-#[inline(always)]
-fn scale_cone<const N: usize>(c: &mut SocCone<N>) -> bool {
-    let Some(nt) = Nt::new(&c.s, &c.z) else {
-        return false;
-    };
-    c.nt = nt;
-    c.lambda = nt.apply(&c.z);
-    let Some(frame) = StepFrame::new(&c.lambda) else {
-        return false;
-    };
-    c.frame = frame;
-    true
-}
-
-/// The scaled steps W⁻¹ds = ξ − W dz and W dz of one cone, its ds, and the longest step
-/// keeping both s and z inside; the predictor's scaled steps are kept for the corrector.
-#[inline(always)]
-fn soc_step<const N: usize>(c: &mut SocCone<N>, affine: bool) -> f64 {
-    let wdz = c.nt.apply(&c.dz);
-    let ds_scaled = c.xi - wdz;
-    c.ds = c.nt.apply(&ds_scaled);
-    if affine {
-        c.ds_aff = ds_scaled;
-        c.dz_aff = wdz;
     }
-    c.frame.max_step(&ds_scaled).min(c.frame.max_step(&wdz))
-}
 
-#[inline(always)]
-fn lp_step(r: &mut LpRow, affine: bool) -> f64 {
-    let wdz = r.w * r.dz;
-    let ds_scaled = r.xi - wdz;
-    r.ds = r.w * ds_scaled;
-    if affine {
-        r.ds_aff = ds_scaled;
-        r.dz_aff = wdz;
+    /// Contact `i`'s duals (α, β) of the bound rows f_z ≤ max and f_z ≥ min (zero where
+    /// unbounded).
+    #[inline(always)]
+    pub(super) fn pd_bound_duals(&self, i: usize) -> (f64, f64) {
+        let (ch, l) = (&self.pd[i / W], i % W);
+        let z = |r: &LaneRow| if r.on.0[l] { r.z.0[l] } else { 0.0 };
+        (z(&ch.lp[LP_UPPER]), z(&ch.lp[LP_LOWER]))
     }
-    soc::max_step_lp(r.lambda, ds_scaled).min(soc::max_step_lp(r.lambda, wdz))
 }
 
 /// The global residuals of the embedding at the current iterate.
@@ -993,6 +1316,9 @@ pub(super) struct Residuals {
     mu: f64,
     /// The primal objective cᵀx/τ.
     pobj: f64,
+    /// The iterate's complementarity (sᵀz + τκ)/τ² in objective units: about the gap a
+    /// primal point and dual bound taken from it can have.
+    gap: f64,
 }
 
 impl Solver {
@@ -1222,17 +1548,10 @@ impl Solver {
             // through contacts pinned against their cones: the formed 6×6 matrix then has
             // condition number beyond 1e16, and only its rows keep that direction.
             trace!("   reduced system from rows");
-            let rows = self
-                .point
-                .factor
-                .iter()
-                .flat_map(|f| (0..3).map(move |k| Vector6::from(f.y.column(k))))
-                .chain(
-                    self.soft
-                        .factor
-                        .iter()
-                        .flat_map(|f| (0..4).map(move |k| Vector6::from(f.y.column(k)))),
-                );
+            let (p, q) = (&self.point.blocks, &self.soft.blocks);
+            let rows = (0..self.point.len())
+                .flat_map(|i| (0..3).map(move |k| p.y_column(i, k)))
+                .chain((0..self.soft.len()).flat_map(|i| (0..4).map(move |k| q.y_column(i, k))));
             reduced = ReducedFactor::from_rows(&sums, own, &mask, rows);
         }
         self.pd_last = reduced;
@@ -1270,6 +1589,7 @@ impl Solver {
             rtau,
             mu,
             pobj: cx / g.tau,
+            gap: (acc.sz + g.tau * g.kappa) / (g.tau * g.tau),
         }
     }
 
@@ -1287,6 +1607,7 @@ impl Solver {
             rtau: 0.0,
             mu: 0.0,
             pobj: 0.0,
+            gap: 0.0,
         };
         for (rhs, primal) in [(Rhs::InitPrimal, true), (Rhs::InitDual, false)] {
             self.point.pd_set_constant_p::<K>(rhs);
@@ -1345,8 +1666,15 @@ impl Solver {
             self.pd.best_dual = v * k;
         }
         let unit = self.unit();
-        let worth_trying = res.pobj - self.best_bound
-            <= CERTIFY_GAP * self.target_gap(self.best_bound)
+        // Until the iterate's complementarity is near the target gap, the forces it gives
+        // cannot be certified (its σ/τ may even lie below the optimum, the iterate being
+        // infeasible): trying would only cost a correction. Near the feasibility boundary
+        // (κ ≥ τ: the embedding heads for a certificate) the forces are tried throughout,
+        // as the answer may be a huge optimum rather than a certificate.
+        let target = CERTIFY_GAP * self.target_gap(self.best_bound);
+        let worth_trying = (res.pobj - self.best_bound <= target
+            && (res.gap <= target || g.kappa >= g.tau))
+            || self.best_bound >= PRACTICAL_LIMIT.powi(K::DEGREE)
             || self
                 .settings
                 .upper_target
@@ -1408,25 +1736,26 @@ impl Solver {
             return false;
         };
         let mut sums = RhsSums::zero();
-        let zero = SVector::zeros();
         let (shared, local) = (K::SHARED_EPIGRAPH, !K::SHARED_EPIGRAPH);
-        for sc in self.point.factor.iter_mut() {
-            sc.forward_rhs(&zero, 0.0, shared, local, &mut sums);
+        let isa = self.isa;
+        for i in 0..self.point.len() {
+            self.point.blocks.set_rhs(i, &SVector::zeros(), 0.0);
         }
-        let zero4 = SVector::zeros();
-        for sc in self.soft.factor.iter_mut() {
-            sc.forward_rhs(&zero4, 0.0, shared, local, &mut sums);
+        for i in 0..self.soft.len() {
+            self.soft.blocks.set_rhs(i, &SVector::zeros(), 0.0);
         }
+        self.point.blocks.forward(isa, shared, local, &mut sums);
+        self.soft.blocks.forward(isa, shared, local, &mut sums);
         let Some((ds, dy)) = reduced.solve(&sums, 0.0, &-r, shared) else {
             return false;
         };
-        for (sc, f) in self.point.factor.iter_mut().zip(self.point.f.iter_mut()) {
-            sc.back_substitute(ds, &dy, shared, local);
-            *f += sc.dx;
+        self.point.blocks.back(isa, ds, &dy, shared, local);
+        self.soft.blocks.back(isa, ds, &dy, shared, local);
+        for i in 0..self.point.len() {
+            self.point.f[i] += self.point.blocks.dx(i);
         }
-        for (sc, f) in self.soft.factor.iter_mut().zip(self.soft.f.iter_mut()) {
-            sc.back_substitute(ds, &dy, shared, local);
-            *f += sc.dx;
+        for i in 0..self.soft.len() {
+            self.soft.f[i] += self.soft.blocks.dx(i);
         }
         true
     }
@@ -1460,9 +1789,10 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
     /// `f`, and the local scalars times `k` into `u`.
     fn take_slack_forces(&mut self, k: f64) {
         for i in 0..self.len() {
-            let s = self.pd[i].fric.s * k;
+            let (ch, l) = (&self.pd[i / W], i % W);
+            let s = lane(&ch.fric.s, l) * k;
             self.f[i] = self.cones[i].force_of_soc(&s);
-            self.u[i] = self.pd[i].xu * k;
+            self.u[i] = ch.xu.0[l] * k;
         }
     }
 
