@@ -1,0 +1,154 @@
+"""fop: certified grasp force optimization (Boyd & Wegbreit, T-RO 2007) from Python.
+
+Given M contacts with friction cones and an external wrench w on an object, find contact
+forces that hold it (Σ A_i f_i + w = 0, f_i in its cone) minimising max_i ‖f_i‖ (or
+Σ‖f_i‖, Σ‖f_i‖², max_i f_z,i). Every answer is certified: ``lower_bound <= F* <= value``
+for optimal solves, an infeasibility ``certificate`` otherwise.
+
+- :class:`Contact`, :class:`Problem` (``Problem.from_json`` / ``to_json`` on the project's
+  problem format, docs/problem-format.md), :class:`WrenchBox`;
+- :func:`solve` -> :class:`Solution`; :class:`Solver` for warm starts;
+- :func:`solve_batch` (list of problems) and :func:`solve_arrays` (numpy arrays of N grasps)
+  across all cores with the GIL released;
+- :func:`force_closure`, :func:`worst_case`;
+- :mod:`fop.daemon`: the client of the fopd daemon (``pip install fop[daemon]``).
+
+Shapes are never padded or truncated: a wrong shape or dtype raises ``ValueError`` naming
+the argument. Invalid values raise :class:`SetupError` (a ``ValueError``) naming the contact
+and the field.
+"""
+
+import numpy as _np
+
+from . import _fop
+from ._fop import (
+    CENTRE,
+    OBJECTIVES,
+    Certificate,
+    Contact,
+    FormatError,
+    Problem,
+    SetupError,
+    Solution,
+    Solver,
+    SolverError,
+    WorstCase,
+    WrenchBox,
+    __version__,
+    force_closure,
+    solve,
+    solve_batch,
+    worst_case,
+)
+
+__all__ = [
+    "CENTRE",
+    "OBJECTIVES",
+    "STATUS_NAMES",
+    "Certificate",
+    "Contact",
+    "FormatError",
+    "Problem",
+    "SetupError",
+    "Solution",
+    "Solver",
+    "SolverError",
+    "WorstCase",
+    "WrenchBox",
+    "__version__",
+    "force_closure",
+    "solve",
+    "solve_arrays",
+    "solve_batch",
+    "worst_case",
+]
+
+#: Status names indexed by ``solve_arrays``'s ``code``; the last one is "error".
+STATUS_NAMES = tuple(_fop.STATUS_NAMES)
+_STATUS_ARRAY = _np.array(STATUS_NAMES)
+
+
+def _real_array(x, name, ndim, shape_text):
+    """``x`` as a C-contiguous float64 array of ``ndim`` dimensions, or ValueError."""
+    a = _np.asarray(x)
+    if a.dtype.kind not in "fiu":
+        raise ValueError(f"{name}: expected real numbers of shape {shape_text}, got dtype {a.dtype}")
+    if a.ndim != ndim:
+        raise ValueError(f"{name}: expected shape {shape_text}, got shape {a.shape}")
+    return _np.ascontiguousarray(a, dtype=_np.float64)
+
+
+def solve_arrays(
+    positions,
+    normals,
+    mu,
+    wrenches,
+    objective="max_force",
+    rel_tol=1e-3,
+    abs_tol=None,
+    method="auto",
+    tangents=None,
+    max_newton_steps=200,
+    threads=None,
+):
+    """Solves N grasps of M point contacts given as arrays: the grasp-planner path.
+
+    ``positions`` (N, M, 3) and ``normals`` (N, M, 3) per contact (global frame, normals
+    pointing into the object), ``mu`` (N, M) or one number for every contact, ``wrenches``
+    (N, 6), optional ``tangents`` (N, M, 3) (the local x axes; default chosen by fop). Every
+    problem is solved cold with the given objective and tolerances, across ``threads``
+    workers (None: all cores) with the GIL released; nothing is made per problem in Python.
+
+    Returns a dict of arrays:
+
+    - ``status`` (N,) str: the solver's status name, or "error" for a problem the solver
+      rejected; ``code`` (N,) uint8: index into :data:`STATUS_NAMES`;
+    - ``value``, ``lower_bound`` (N,): the certified bracket (NaN for "error");
+    - ``forces`` (N, M, 3): local (f_x, f_y, f_z) per contact, NaN unless the forces hold the
+      object;
+    - ``dual`` (N, 6): the dual vector (the certificate's v when infeasible);
+    - ``newton_steps`` (N,) uint32;
+    - ``errors``: a list of ``(index, message)`` for the "error" problems (empty if none).
+      One bad grasp does not stop the batch.
+
+    Wrong shapes or dtypes raise ``ValueError`` naming the argument and the expected shape.
+    """
+    pos = _real_array(positions, "positions", 3, "(N, M, 3)")
+    n, m = pos.shape[0], pos.shape[1]
+    if pos.shape[2] != 3:
+        raise ValueError(f"positions: expected shape (N, M, 3), got shape {pos.shape}")
+    nor = _real_array(normals, "normals", 3, f"({n}, {m}, 3)")
+    if nor.shape != (n, m, 3):
+        raise ValueError(f"normals: expected shape ({n}, {m}, 3), got shape {nor.shape}")
+    mu_arr = _np.asarray(mu)
+    if mu_arr.ndim == 0:
+        if mu_arr.dtype.kind not in "fiu":
+            raise ValueError(f"mu: expected a real number or shape ({n}, {m}), got dtype {mu_arr.dtype}")
+        mu_arr = _np.full((n, m), float(mu_arr), dtype=_np.float64)
+    else:
+        mu_arr = _real_array(mu_arr, "mu", 2, f"({n}, {m}) or a number")
+        if mu_arr.shape != (n, m):
+            raise ValueError(f"mu: expected shape ({n}, {m}) or a number, got shape {mu_arr.shape}")
+    w = _real_array(wrenches, "wrenches", 2, f"({n}, 6)")
+    if w.shape != (n, 6):
+        raise ValueError(f"wrenches: expected shape ({n}, 6), got shape {w.shape}")
+    tan = None
+    if tangents is not None:
+        tan = _real_array(tangents, "tangents", 3, f"({n}, {m}, 3)")
+        if tan.shape != (n, m, 3):
+            raise ValueError(f"tangents: expected shape ({n}, {m}, 3), got shape {tan.shape}")
+    out = _fop._solve_arrays(
+        pos,
+        nor,
+        mu_arr,
+        w,
+        tan,
+        objective,
+        rel_tol,
+        abs_tol,
+        method,
+        max_newton_steps,
+        threads,
+    )
+    out["status"] = _STATUS_ARRAY[out["code"]]
+    return out

@@ -1,0 +1,213 @@
+//! `fop.solve_arrays`: N grasps of M point contacts each, given as arrays, solved across
+//! threads with the GIL released, answers written straight into preallocated arrays.
+//!
+//! The Python wrapper (`python/fop/__init__.py`) checks dtypes and shapes with messages that
+//! name the argument, broadcasts a scalar μ and makes every array C-contiguous float64; this
+//! function checks the shapes again and does the work through
+//! [`BatchSolver::solve_with`](fop::batch::BatchSolver::solve_with): each worker refills one
+//! reused `Problem` from the arrays and writes its answer into row i of the outputs, so no
+//! Python object is made per problem. A problem the solver rejects (a zero normal, μ ≤ 0, …)
+//! does not stop the batch: its code is `ERROR_CODE`, its numbers NaN, and `(i, message)`
+//! is listed in `errors`.
+
+use std::sync::Mutex;
+
+use numpy::ndarray::{Array2, Array3};
+use numpy::{
+    PyArray1, PyArray2, PyArray3, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods,
+};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::convert::{objective, settings};
+use crate::solve::{batch_solver, threads_arg};
+
+/// Status names indexed by their code (`fop::Status as u8`), then "error".
+pub fn status_names() -> Vec<&'static str> {
+    let mut names: Vec<&'static str> = (0u8..)
+        .map_while(fop::Status::from_u8)
+        .map(fop::Status::name)
+        .collect();
+    names.push("error");
+    names
+}
+
+/// The code of a problem rejected at setup (the index of "error" in [`status_names`]).
+pub fn error_code() -> u8 {
+    (status_names().len() - 1) as u8
+}
+
+/// One problem's slots in the output arrays.
+struct Row<'a> {
+    code: &'a mut u8,
+    value: &'a mut f64,
+    lower: &'a mut f64,
+    steps: &'a mut u32,
+    forces: &'a mut [f64],
+    dual: &'a mut [f64],
+}
+
+/// A C-contiguous array's data.
+fn slice<'a>(a: Result<&'a [f64], numpy::AsSliceError>, name: &str) -> PyResult<&'a [f64]> {
+    a.map_err(|_| PyValueError::new_err(format!("{name}: must be C-contiguous")))
+}
+
+fn shape_error(name: &str, expected: String, got: &[usize]) -> PyErr {
+    PyValueError::new_err(format!("{name}: expected shape {expected}, got {got:?}"))
+}
+
+/// The array form of `solve_batch` (use `fop.solve_arrays`, which checks and converts its
+/// arguments first).
+#[pyfunction]
+#[pyo3(name = "_solve_arrays", signature = (positions, normals, mu, wrenches, tangents=None, objective_name="max_force", rel_tol=1e-3, abs_tol=None, method="auto", max_newton_steps=200, threads=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn solve_arrays<'py>(
+    py: Python<'py>,
+    positions: PyReadonlyArray3<'py, f64>,
+    normals: PyReadonlyArray3<'py, f64>,
+    mu: PyReadonlyArray2<'py, f64>,
+    wrenches: PyReadonlyArray2<'py, f64>,
+    tangents: Option<PyReadonlyArray3<'py, f64>>,
+    objective_name: &str,
+    rel_tol: f64,
+    abs_tol: Option<f64>,
+    method: &str,
+    max_newton_steps: u32,
+    threads: Option<i64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let settings = settings(rel_tol, abs_tol, method, max_newton_steps)?;
+    let objective = objective(objective_name)?;
+    let batch = batch_solver(settings, threads_arg(threads)?)?;
+    let shape = positions.shape();
+    let (n, m) = (shape[0], shape[1]);
+    if shape[2] != 3 {
+        return Err(shape_error("positions", "(N, M, 3)".into(), shape));
+    }
+    if m == 0 {
+        return Err(PyValueError::new_err(
+            "positions: expected at least one contact per problem (M >= 1), got shape (N, 0, 3)",
+        ));
+    }
+    if normals.shape() != [n, m, 3] {
+        return Err(shape_error(
+            "normals",
+            format!("({n}, {m}, 3)"),
+            normals.shape(),
+        ));
+    }
+    if mu.shape() != [n, m] {
+        return Err(shape_error("mu", format!("({n}, {m})"), mu.shape()));
+    }
+    if wrenches.shape() != [n, 6] {
+        return Err(shape_error(
+            "wrenches",
+            format!("({n}, 6)"),
+            wrenches.shape(),
+        ));
+    }
+    if let Some(t) = &tangents
+        && t.shape() != [n, m, 3]
+    {
+        return Err(shape_error("tangents", format!("({n}, {m}, 3)"), t.shape()));
+    }
+    let pos = slice(positions.as_slice(), "positions")?;
+    let nor = slice(normals.as_slice(), "normals")?;
+    let mus = slice(mu.as_slice(), "mu")?;
+    let wre = slice(wrenches.as_slice(), "wrenches")?;
+    let tan = match &tangents {
+        Some(t) => Some(slice(t.as_slice(), "tangents")?),
+        None => None,
+    };
+
+    let mut code = vec![0u8; n];
+    let mut value = vec![0.0; n];
+    let mut lower = vec![0.0; n];
+    let mut steps = vec![0u32; n];
+    let mut forces = vec![0.0; n * m * 3];
+    let mut dual = vec![0.0; n * 6];
+    let errors: Mutex<Vec<(usize, String)>> = Mutex::new(Vec::new());
+    let err_code = error_code();
+    py.detach(|| {
+        let mut rows: Vec<Row<'_>> = code
+            .iter_mut()
+            .zip(value.iter_mut())
+            .zip(lower.iter_mut())
+            .zip(steps.iter_mut())
+            .zip(forces.chunks_mut(3 * m))
+            .zip(dual.chunks_mut(6))
+            .map(|(((((code, value), lower), steps), forces), dual)| Row {
+                code,
+                value,
+                lower,
+                steps,
+                forces,
+                dual,
+            })
+            .collect();
+        let v3 = |a: &[f64], k: usize| [a[3 * k], a[3 * k + 1], a[3 * k + 2]];
+        batch.solve_with(
+            &mut rows,
+            |i, p| {
+                if p.contacts.len() != m {
+                    p.contacts.clear();
+                    p.contacts
+                        .resize(m, fop::Contact::point([0.0; 3], [0.0, 0.0, 1.0], 1.0));
+                }
+                for (j, c) in p.contacts.iter_mut().enumerate() {
+                    let k = i * m + j;
+                    c.position = v3(pos, k);
+                    c.normal = v3(nor, k);
+                    c.tangent = tan.map(|t| v3(t, k));
+                    c.mu = mus[k];
+                    c.torsion = None;
+                    c.max_normal = None;
+                    c.min_normal = None;
+                }
+                p.wrench.copy_from_slice(&wre[6 * i..6 * i + 6]);
+                p.objective = objective;
+            },
+            |i, answer, row| match answer {
+                Ok(s) => {
+                    *row.code = s.status as u8;
+                    *row.value = s.value;
+                    *row.lower = s.lower_bound;
+                    *row.steps = s.steps.total();
+                    row.dual.copy_from_slice(&s.dual);
+                    if s.status.has_feasible_forces() {
+                        for (j, f) in s.forces().enumerate() {
+                            row.forces[3 * j..3 * j + 3].copy_from_slice(&f[..3]);
+                        }
+                    } else {
+                        row.forces.fill(f64::NAN);
+                    }
+                }
+                Err(e) => {
+                    *row.code = err_code;
+                    *row.value = f64::NAN;
+                    *row.lower = f64::NAN;
+                    *row.steps = 0;
+                    row.dual.fill(f64::NAN);
+                    row.forces.fill(f64::NAN);
+                    errors
+                        .lock()
+                        .unwrap_or_else(|p| p.into_inner())
+                        .push((i, e.to_string()));
+                }
+            },
+        );
+    });
+    let mut errors = errors.into_inner().unwrap_or_else(|p| p.into_inner());
+    errors.sort_by_key(|e| e.0);
+    let out = PyDict::new(py);
+    out.set_item("code", PyArray1::from_vec(py, code))?;
+    out.set_item("value", PyArray1::from_vec(py, value))?;
+    out.set_item("lower_bound", PyArray1::from_vec(py, lower))?;
+    let forces = Array3::from_shape_vec((n, m, 3), forces).expect("n·m·3 forces");
+    out.set_item("forces", PyArray3::from_owned_array(py, forces))?;
+    let dual = Array2::from_shape_vec((n, 6), dual).expect("n·6 duals");
+    out.set_item("dual", PyArray2::from_owned_array(py, dual))?;
+    out.set_item("newton_steps", PyArray1::from_vec(py, steps))?;
+    out.set_item("errors", errors)?;
+    Ok(out)
+}
