@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# Round trip of the Python client (examples/python, iceoryx2 from PyPI) against the fopd
-# daemon, in both server modes. Creates a venv, installs iceoryx2, builds and starts the
-# daemon, runs the client with --check, stops the daemon with SIGTERM, checks that the MCAP
-# log was finished. Exits non-zero on any failure.
+# Round trip of the Python client (fop.daemon from crates/fop-py, run by
+# examples/python/fopd_client.py; iceoryx2 from PyPI) against the fopd daemon, in both server
+# modes. Creates a venv (or reuses FOPD_PY_VENV), installs the fop package with its daemon
+# extra, builds and starts the daemon, runs the client with --check, stops the daemon with
+# SIGTERM, checks that the MCAP log was finished. Exits non-zero on any failure.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -14,7 +15,7 @@ echo "== venv $VENV"
 if [ ! -x "$VENV/bin/python" ]; then
     "$PY" -m venv "$VENV"
 fi
-"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "iceoryx2==0.10.0"
+"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "$ROOT/crates/fop-py[daemon]"
 
 echo "== building fopd"
 (cd "$ROOT" && cargo build --quiet --release -p fopd --bin fopd)

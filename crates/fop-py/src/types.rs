@@ -265,24 +265,33 @@ impl PyProblem {
 
     /// Reads one problem document (docs/problem-format.md): a JSON object, or a corpus line
     /// `{"problem": {...}, "reference": {...}}`. Raises `FormatError` naming the field.
+    /// `line`: the 1-based line where `text` starts in its file, so that errors name the
+    /// file's line as `fop solve` does (e.g. for one line of a JSON Lines file).
     #[staticmethod]
-    fn from_json(text: &str) -> PyResult<Self> {
-        let docs = read_documents(text);
-        let doc = match docs.as_slice() {
-            [one] => one,
-            [] => return Err(PyValueError::new_err("from_json: no problem in the text")),
-            many => {
-                return Err(PyValueError::new_err(format!(
+    #[pyo3(signature = (text, line=None))]
+    fn from_json(text: &str, line: Option<usize>) -> PyResult<Self> {
+        let at_line = |mut e: fop_models::format::FormatError| {
+            if let Some(l) = line {
+                e.line = Some(l + e.line.unwrap_or(1) - 1);
+            }
+            format_error(&e)
+        };
+        let mut docs = read_documents(text);
+        if docs.len() != 1 {
+            return Err(PyValueError::new_err(if docs.is_empty() {
+                "from_json: no problem in the text".to_string()
+            } else {
+                format!(
                     "from_json: expected one problem document, got {} (JSON Lines: one \
                      Problem.from_json per line)",
-                    many.len()
-                )));
-            }
-        };
-        let value = doc.value.as_ref().map_err(format_error)?;
-        let (problem, _reference) = fop_models::format::split_corpus_line(value);
-        let file =
-            fop_models::format::problem_file_from_value(problem).map_err(|e| format_error(&e))?;
+                    docs.len()
+                )
+            }));
+        }
+        let doc = docs.pop().expect("one document");
+        let value = doc.value.map_err(at_line)?;
+        let (problem, _reference) = fop_models::format::split_corpus_line(&value);
+        let file = fop_models::format::problem_file_from_value(problem).map_err(at_line)?;
         Ok(Self {
             problem: file.to_problem(),
             name: file.name.clone(),
