@@ -209,3 +209,34 @@ def test_worst_case_needs_a_box():
     w = fop.worst_case(fop.Problem(PINCH, GRAVITY), fop.WrenchBox.around(GRAVITY, 0.25))
     assert w.status == "optimal" and w.lower_bound <= w.value and w.fops >= 1
     assert w.value >= fop.solve(fop.Problem(PINCH, GRAVITY)).lower_bound
+
+
+def test_type_stubs_cover_the_module():
+    """Every name and attribute of fop._fop is in _fop.pyi, and the stubs name nothing else."""
+    import ast
+    import pathlib
+
+    from fop import _fop
+
+    tree = ast.parse((pathlib.Path(fop.__file__).parent / "_fop.pyi").read_text())
+    stubbed = {}
+    for node in tree.body:
+        if isinstance(node, ast.ClassDef):
+            stubbed[node.name] = {
+                n.name if isinstance(n, ast.FunctionDef) else n.target.id
+                for n in node.body if isinstance(n, (ast.FunctionDef, ast.AnnAssign))
+            }
+        elif isinstance(node, ast.FunctionDef):
+            stubbed[node.name] = None
+        elif isinstance(node, ast.AnnAssign):
+            stubbed[node.target.id] = None
+    module = {n for n in dir(_fop) if not n.startswith("__") or n == "__version__"}
+    assert module == set(stubbed), module ^ set(stubbed)
+    for name, members in stubbed.items():
+        obj = getattr(_fop, name)
+        if members is None or issubclass(obj, Exception):
+            continue
+        public = {m for m in dir(obj) if not m.startswith("_")} | ({"__len__"} & set(dir(obj)))
+        declared = {m for m in members if not m.startswith("__") or m == "__len__"}
+        assert public - {"__len__"} <= declared | {"__len__"}, (name, public - declared)
+        assert declared <= public | {"__init__"}, (name, declared - public)
