@@ -15,7 +15,7 @@ echo "== venv $VENV"
 if [ ! -x "$VENV/bin/python" ]; then
     "$PY" -m venv "$VENV"
 fi
-"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "$ROOT/crates/fop-py[daemon]"
+"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --progress-bar off "$ROOT/crates/fop-py[daemon]"
 
 echo "== building fopd"
 (cd "$ROOT" && cargo build --quiet --release -p fopd --bin fopd)

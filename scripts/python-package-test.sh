@@ -21,7 +21,7 @@ rm -rf "$VENV"
 "$PY" -m venv "$VENV"
 
 echo "== pip install ./crates/fop-py[daemon,ray,test]"
-if ! "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
+if ! "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --progress-bar off \
         --log "$WORK/pip.log" "$ROOT/crates/fop-py[daemon,ray,test]"; then
     echo "pip install failed; the end of its log:" >&2
     tail -n 60 "$WORK/pip.log" >&2
