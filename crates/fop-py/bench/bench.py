@@ -34,7 +34,8 @@ def load(path):
     assert all(not c.is_soft for p in problems for c in p.contacts), "point contacts only"
     pos = np.array([[c.position for c in p.contacts] for p in problems])
     nor = np.array([[c.normal for c in p.contacts] for p in problems])
-    tan = np.array([[c.tangent for c in p.contacts] for p in problems])
+    with_tangents = all(c.tangent is not None for p in problems for c in p.contacts)
+    tan = np.array([[c.tangent for c in p.contacts] for p in problems]) if with_tangents else None
     mu = np.array([[c.mu for c in p.contacts] for p in problems])
     w = np.array([p.wrench for p in problems])
     return problems, (pos, nor, mu, w, tan)
@@ -167,7 +168,8 @@ def main():
     problems, arrays = load(args.problems)
     print(f"{len(problems)} problems, M = {problems[0].num_contacts}, rel_tol {args.rel_tol}, "
           f"fop {fop.__version__}, numpy {np.__version__}", flush=True)
-    python_round(problems[:500], tuple(a[:500] for a in arrays), 1, args.rel_tol)  # warm-up
+    python_round(problems[:500], tuple(None if a is None else a[:500] for a in arrays), 1,
+                 args.rel_tol)  # warm-up
     ratios, overheads = [], []
     for r in range(args.rounds):
         rust = rust_round(args.rust, args.problems, args.repeats, args.rel_tol)
