@@ -18,6 +18,8 @@ the argument. Invalid values raise :class:`SetupError` (a ``ValueError``) naming
 and the field.
 """
 
+from typing import Any, Dict, Optional
+
 import numpy as _np
 
 from . import _fop
@@ -79,18 +81,18 @@ def _real_array(x, name, ndim, shape_text):
 
 
 def solve_arrays(
-    positions,
-    normals,
-    mu,
-    wrenches,
-    objective="max_force",
-    rel_tol=1e-3,
-    abs_tol=None,
-    method="auto",
-    tangents=None,
-    max_newton_steps=200,
-    threads=None,
-):
+    positions: Any,
+    normals: Any,
+    mu: Any,
+    wrenches: Any,
+    objective: str = "max_force",
+    rel_tol: float = 1e-3,
+    abs_tol: Optional[float] = None,
+    method: str = "auto",
+    tangents: Any = None,
+    max_newton_steps: int = 200,
+    threads: Optional[int] = None,
+) -> Dict[str, Any]:
     """Solves N grasps of M point contacts given as arrays: the grasp-planner path.
 
     ``positions`` (N, M, 3) and ``normals`` (N, M, 3) per contact (global frame, normals
