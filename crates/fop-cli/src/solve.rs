@@ -1,14 +1,26 @@
-//! `fop solve FILE`: one JSON result line per problem (see `fop_models::result`).
+//! `fop solve FILE`: one JSON result line per problem (see `fop_models::result`), streamed.
+//!
+//! A JSON Lines input is read, solved and written as a pipeline, so memory stays bounded
+//! whatever the input size and the first results come out at once: a reader thread cuts the
+//! input into batches of lines, one worker per core parses and solves them with a solver
+//! workspace it reuses ([`fop::Solver::load`]), and the main thread writes the results in
+//! input order. At most [`IN_FLIGHT_PER_WORKER`] batches per worker are read ahead. A
+//! single (pretty-printed) JSON document is read whole and solved directly.
 
-use std::io::{BufWriter, Write};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{self, BufRead, BufReader, BufWriter, IsTerminal, Read, Write};
 use std::process::ExitCode;
+use std::sync::mpsc::{Receiver, SyncSender, channel, sync_channel};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
 
-use fop_models::format::{Entry, read_problems};
+use fop_models::format::{Entry, is_complete_json, read_problem_line, read_problems};
 use fop_models::result::SolveRecord;
 
 use crate::common::{
     EXIT_FAILED, EXIT_INPUT, EXIT_OK, ToleranceArgs, display_name, exit, flush, objective,
-    read_input, solve_file, write_line,
+    write_line,
 };
 
 /// Arguments of `fop solve`.
@@ -23,38 +35,241 @@ pub struct Args {
     /// (max_force, sum_force, sum_squares, max_normal).
     #[arg(long, value_parser = objective)]
     pub objective: Option<fop::Objective>,
+    /// Worker threads (default: one per core).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub threads: Option<u32>,
 }
 
-/// How one document ended, for the exit code.
+/// Lines per batch: large enough that handing batches around costs nothing next to solving
+/// them, small enough that the first results are out within milliseconds.
+const BATCH_LINES: usize = 256;
+/// Batches each worker may have read ahead of the writer (bounds the memory in use).
+const IN_FLIGHT_PER_WORKER: usize = 4;
+
+/// How one document ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Outcome {
-    Solved,
+    /// Solved: the result's `status` (optimal, infeasible, …).
+    Solved(&'static str),
+    /// Could not be solved (setup error or solver failure): status `error`.
     Failed,
-    BadInput(String),
+    /// Not a valid problem document.
+    BadInput,
 }
 
-/// Solves one document into its JSON result line.
-fn solve_entry(entry: &Entry, args: &Args, settings: &fop::Settings) -> (String, Outcome) {
-    match &entry.problem {
-        Err(e) => {
-            let record = SolveRecord::error(None, Some(entry.line), e.to_string());
-            (record.to_json_line(), Outcome::BadInput(e.to_string()))
+/// One result line and how it ended; `message` is printed on stderr for bad input.
+struct Done {
+    line: String,
+    outcome: Outcome,
+    message: Option<String>,
+}
+
+/// Solves documents, reusing one solver workspace.
+struct Worker {
+    settings: fop::Settings,
+    objective: Option<fop::Objective>,
+    solver: Option<fop::Solver>,
+}
+
+impl Worker {
+    fn new(settings: fop::Settings, objective: Option<fop::Objective>) -> Self {
+        Self {
+            settings,
+            objective,
+            solver: None,
         }
-        Ok(file) => {
-            let r = match args.objective {
-                Some(o) => {
-                    let mut file = file.clone();
-                    file.objective = Some(o);
-                    solve_file(&file, settings, Some(entry.line))
-                }
-                None => solve_file(file, settings, Some(entry.line)),
-            };
-            let outcome = if r.status == "error" {
-                Outcome::Failed
-            } else {
-                Outcome::Solved
-            };
-            (r.to_json_line(), outcome)
+    }
+
+    /// Solves one document into its result line. The time covers setup and solve.
+    fn solve(&mut self, entry: &Entry) -> Done {
+        let file = match &entry.problem {
+            Err(e) => {
+                let record = SolveRecord::error(None, Some(entry.line), e.to_string());
+                return Done {
+                    line: record.to_json_line(),
+                    outcome: Outcome::BadInput,
+                    message: Some(e.to_string()),
+                };
+            }
+            Ok(file) => file,
+        };
+        let mut problem = file.to_problem();
+        if let Some(o) = self.objective {
+            problem.objective = o;
         }
+        let start = Instant::now();
+        let loaded = match self.solver.as_mut() {
+            Some(s) => s.load(&problem),
+            None => fop::Solver::new(&problem, self.settings).map(|s| {
+                self.solver = Some(s);
+            }),
+        };
+        let record = match loaded {
+            Err(e) => {
+                SolveRecord::error(file.name.clone(), Some(entry.line), format!("setup: {e}"))
+            }
+            Ok(()) => {
+                let solver = self.solver.as_mut().expect("loaded");
+                // Independent problems: never warm-started from the previous one.
+                let sol = solver.solve_cold();
+                let us = start.elapsed().as_secs_f64() * 1e6;
+                SolveRecord::from_solution(
+                    file.name.clone(),
+                    Some(entry.line),
+                    problem.objective,
+                    sol,
+                    us,
+                )
+            }
+        };
+        let outcome = if record.status == "error" {
+            Outcome::Failed
+        } else {
+            Outcome::Solved(record.status)
+        };
+        Done {
+            line: record.to_json_line(),
+            outcome,
+            message: None,
+        }
+    }
+}
+
+/// A batch of input lines: its position in the input, its (line number, text) pairs (or
+/// why a line is not text) and how many input bytes it covers (for the progress bar).
+struct Batch {
+    index: usize,
+    lines: Vec<(usize, Result<String, String>)>,
+    bytes: u64,
+}
+
+/// A solved batch.
+struct Solved {
+    index: usize,
+    done: Vec<Done>,
+    bytes: u64,
+}
+
+/// The input, buffered.
+type Input = BufReader<Box<dyn Read + Send>>;
+
+/// The input, opened, and its size when known.
+fn open(path: &str) -> Result<(Input, Option<u64>), String> {
+    if path == "-" {
+        let stdin: Box<dyn Read + Send> = Box::new(io::stdin());
+        return Ok((BufReader::with_capacity(1 << 20, stdin), None));
+    }
+    let f = File::open(path).map_err(|e| format!("{path}: {e}"))?;
+    let len = f.metadata().ok().map(|m| m.len());
+    let f: Box<dyn Read + Send> = Box::new(f);
+    Ok((BufReader::with_capacity(1 << 20, f), len))
+}
+
+/// Reads the next line (without its line ending) into `buf`; its length in bytes, 0 at the
+/// end of the input.
+fn next_line(input: &mut dyn BufRead, buf: &mut Vec<u8>, name: &str) -> Result<usize, String> {
+    buf.clear();
+    let n = input
+        .read_until(b'\n', buf)
+        .map_err(|e| format!("{name}: {e}"))?;
+    while buf.last().is_some_and(|&b| b == b'\n' || b == b'\r') {
+        buf.pop();
+    }
+    Ok(n)
+}
+
+/// A line as text, or why it is not (for its error record).
+fn utf8(buf: &[u8], line: usize) -> Result<String, String> {
+    String::from_utf8(buf.to_vec()).map_err(|e| {
+        format!(
+            "line {line}: not UTF-8 text (invalid byte at column {})",
+            e.utf8_error().valid_up_to() + 1
+        )
+    })
+}
+
+/// The error record of a line that is not text.
+fn not_text(line: usize, message: &str) -> Done {
+    Done {
+        line: SolveRecord::error(None, Some(line), message.to_string()).to_json_line(),
+        outcome: Outcome::BadInput,
+        message: Some(message.to_string()),
+    }
+}
+
+/// Tallies of the finished documents, for the summary line and the exit code.
+#[derive(Default)]
+struct Tally {
+    counts: BTreeMap<&'static str, usize>,
+    failed: usize,
+    bad_input: usize,
+    total: usize,
+}
+
+impl Tally {
+    fn add(&mut self, outcome: Outcome) {
+        self.total += 1;
+        match outcome {
+            Outcome::Solved(status) => *self.counts.entry(status).or_default() += 1,
+            Outcome::Failed => self.failed += 1,
+            Outcome::BadInput => self.bad_input += 1,
+        }
+    }
+
+    /// `fop solve: 1000 problems in 0.05 s (20000/s): 800 optimal, 200 infeasible`.
+    fn summary(&self, seconds: f64) -> String {
+        let mut parts: Vec<String> = self
+            .counts
+            .iter()
+            .map(|(status, n)| format!("{n} {status}"))
+            .collect();
+        if self.failed > 0 {
+            parts.push(format!("{} error", self.failed));
+        }
+        if self.bad_input > 0 {
+            parts.push(format!("{} bad input", self.bad_input));
+        }
+        let rate = self.total as f64 / seconds.max(1e-9);
+        format!(
+            "fop solve: {} problem{} in {seconds:.2} s ({rate:.0}/s): {}",
+            self.total,
+            if self.total == 1 { "" } else { "s" },
+            parts.join(", ")
+        )
+    }
+
+    fn exit_code(&self) -> ExitCode {
+        if self.bad_input > 0 {
+            exit(EXIT_INPUT)
+        } else if self.failed > 0 {
+            eprintln!(
+                "fop solve: {} problem(s) could not be solved (status \"error\")",
+                self.failed
+            );
+            exit(EXIT_FAILED)
+        } else {
+            exit(EXIT_OK)
+        }
+    }
+}
+
+/// A progress bar on stderr when it is a terminal (hidden otherwise): by input bytes when
+/// the size is known, else a counter.
+fn progress(len: Option<u64>) -> indicatif::ProgressBar {
+    if !io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    match len {
+        Some(len) => indicatif::ProgressBar::new(len).with_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {percent:>3}% {msg} [{elapsed_precise}, {eta} left]",
+            )
+            .expect("the template is valid"),
+        ),
+        None => indicatif::ProgressBar::new_spinner().with_style(
+            indicatif::ProgressStyle::with_template("{spinner} {msg} [{elapsed_precise}]")
+                .expect("the template is valid"),
+        ),
     }
 }
 
@@ -62,67 +277,239 @@ fn solve_entry(entry: &Entry, args: &Args, settings: &fop::Settings) -> (String,
 /// while the other documents are still solved; the exit code is then 2.
 pub fn run(args: Args) -> ExitCode {
     let name = display_name(&args.file).to_string();
-    let text = match read_input(&args.file) {
-        Ok(t) => t,
+    let (mut input, len) = match open(&args.file) {
+        Ok(x) => x,
         Err(e) => {
             eprintln!("fop solve: {e}");
             return exit(EXIT_INPUT);
         }
     };
-    let entries = read_problems(&text);
-    if entries.is_empty() {
-        eprintln!("fop solve: {name}: no problem in the input");
-        return exit(EXIT_INPUT);
-    }
-    let settings = args.tolerances.settings();
-    let stdout = std::io::stdout();
-    let mut out = BufWriter::with_capacity(1 << 16, stdout.lock());
-    // Solve on every core, in contiguous chunks, then write the lines in input order.
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let chunk = entries.len().div_ceil(threads).max(1);
-    let results: Vec<Vec<(String, Outcome)>> = std::thread::scope(|scope| {
-        let workers: Vec<_> = entries
-            .chunks(chunk)
-            .map(|part| {
-                scope.spawn(|| {
-                    part.iter()
-                        .map(|e| solve_entry(e, &args, &settings))
-                        .collect()
-                })
-            })
-            .collect();
-        workers
-            .into_iter()
-            .map(|w| w.join().expect("solver threads do not panic"))
-            .collect()
-    });
-    let (mut bad_input, mut failed) = (0usize, 0usize);
-    for (line, outcome) in results.into_iter().flatten() {
-        match outcome {
-            Outcome::BadInput(e) => {
-                eprintln!("fop solve: {name}: {e}");
-                bad_input += 1;
+    // The first non-blank line tells JSON Lines from a single pretty-printed document.
+    let mut buf = Vec::new();
+    let mut line_no = 0;
+    let mut skipped = 0u64;
+    let first = loop {
+        let n = match next_line(&mut input, &mut buf, &name) {
+            Ok(n) => n,
+            Err(e) => {
+                eprintln!("fop solve: {e}");
+                return exit(EXIT_INPUT);
             }
-            Outcome::Failed => failed += 1,
-            Outcome::Solved => {}
+        };
+        if n == 0 {
+            eprintln!("fop solve: {name}: no problem in the input");
+            return exit(EXIT_INPUT);
         }
-        if write_line(&mut out, &line).is_err() {
+        line_no += 1;
+        skipped += n as u64;
+        let text = match utf8(&buf, line_no) {
+            Ok(t) => t,
+            Err(e) => {
+                eprintln!("fop solve: {name}: {e}");
+                return exit(EXIT_INPUT);
+            }
+        };
+        if !text.trim().trim_start_matches('\u{feff}').is_empty() {
+            break text;
+        }
+    };
+    let settings = args.tolerances.settings();
+    let start = Instant::now();
+    let stdout = io::stdout();
+    let mut out = BufWriter::with_capacity(1 << 16, stdout.lock());
+    let mut tally = Tally::default();
+    if !is_complete_json(&first) {
+        // One multi-line document: read it whole (its line numbers kept).
+        let mut text = "\n".repeat(line_no - 1) + &first + "\n";
+        let mut rest = Vec::new();
+        if let Err(e) = input.read_to_end(&mut rest) {
+            eprintln!("fop solve: {name}: {e}");
+            return exit(EXIT_INPUT);
+        }
+        match String::from_utf8(rest) {
+            Ok(r) => text.push_str(&r),
+            Err(e) => {
+                eprintln!(
+                    "fop solve: {name}: not UTF-8 text (invalid byte at offset {})",
+                    skipped as usize + e.utf8_error().valid_up_to()
+                );
+                return exit(EXIT_INPUT);
+            }
+        }
+        let mut worker = Worker::new(settings, args.objective);
+        for entry in read_problems(&text) {
+            let done = worker.solve(&entry);
+            if let Some(m) = &done.message {
+                eprintln!("fop solve: {name}: {m}");
+            }
+            tally.add(done.outcome);
+            if write_line(&mut out, &done.line).is_err() {
+                return exit(EXIT_FAILED);
+            }
+        }
+        if flush(&mut out).is_err() {
             return exit(EXIT_FAILED);
         }
+        drop(out);
+        eprintln!("{}", tally.summary(start.elapsed().as_secs_f64()));
+        return tally.exit_code();
     }
-    if flush(&mut out).is_err() {
+    let workers = args.threads.map_or_else(
+        || std::thread::available_parallelism().map_or(1, |n| n.get()),
+        |n| n as usize,
+    );
+    let bar = progress(len);
+    let (batch_tx, batch_rx) = sync_channel::<Batch>(workers * IN_FLIGHT_PER_WORKER);
+    let batch_rx = Arc::new(Mutex::new(batch_rx));
+    let (done_tx, done_rx) = channel::<Solved>();
+    let reader_name = name.clone();
+    let reader = std::thread::spawn(move || {
+        read_batches(input, first, line_no, skipped, &reader_name, batch_tx)
+    });
+    let pool: Vec<_> = (0..workers)
+        .map(|_| {
+            let rx = Arc::clone(&batch_rx);
+            let tx = done_tx.clone();
+            let objective = args.objective;
+            std::thread::spawn(move || solve_batches(&rx, &tx, settings, objective))
+        })
+        .collect();
+    // Only the workers hold the queue and the result channel now: when they are gone, the
+    // reader's next send fails and it stops; when the writer is gone, theirs do.
+    drop(batch_rx);
+    drop(done_tx);
+    let written = write_in_order(&done_rx, &mut out, &mut tally, &bar, &name);
+    bar.finish_and_clear();
+    // A failed write stops the pipeline: the workers and the reader see their channels close.
+    drop(done_rx);
+    for w in pool {
+        w.join().expect("solver threads do not panic");
+    }
+    let read = reader.join().expect("the reader thread does not panic");
+    if written.is_err() || flush(&mut out).is_err() {
         return exit(EXIT_FAILED);
     }
     drop(out);
-    if bad_input > 0 {
-        exit(EXIT_INPUT)
-    } else if failed > 0 {
-        let _ = std::io::stderr().write_all(
-            format!("fop solve: {failed} problem(s) could not be solved (status \"error\")\n")
-                .as_bytes(),
-        );
-        exit(EXIT_FAILED)
-    } else {
-        exit(EXIT_OK)
+    eprintln!("{}", tally.summary(start.elapsed().as_secs_f64()));
+    if let Err(e) = read {
+        eprintln!("fop solve: {e}");
+        return exit(EXIT_INPUT);
     }
+    tally.exit_code()
+}
+
+/// The reader: cuts the input into batches of non-blank lines, starting with `first` (line
+/// `first_line`); stops at the end of the input, at a read error, or when the workers are
+/// gone. A batch is passed on when it is full or when no more input has arrived yet, so a
+/// slow producer (a planner writing one problem at a time) gets each answer at once.
+fn read_batches(
+    mut input: Input,
+    first: String,
+    first_line: usize,
+    first_bytes: u64,
+    name: &str,
+    tx: SyncSender<Batch>,
+) -> Result<(), String> {
+    let mut batch = Batch {
+        index: 0,
+        lines: vec![(first_line, Ok(first))],
+        bytes: first_bytes,
+    };
+    let mut line_no = first_line;
+    let mut buf = Vec::new();
+    loop {
+        if !batch.lines.is_empty()
+            && (batch.lines.len() == BATCH_LINES || input.buffer().is_empty())
+        {
+            let next = Batch {
+                index: batch.index + 1,
+                lines: Vec::with_capacity(BATCH_LINES),
+                bytes: 0,
+            };
+            if tx.send(std::mem::replace(&mut batch, next)).is_err() {
+                return Ok(());
+            }
+        }
+        let n = next_line(&mut input, &mut buf, name)?;
+        if n == 0 {
+            break;
+        }
+        line_no += 1;
+        batch.bytes += n as u64;
+        let text = utf8(&buf, line_no);
+        if text.as_ref().is_ok_and(|t| t.trim().is_empty()) {
+            continue;
+        }
+        batch.lines.push((line_no, text));
+    }
+    if !batch.lines.is_empty() || batch.bytes > 0 {
+        let _ = tx.send(batch);
+    }
+    Ok(())
+}
+
+/// A worker: takes batches until there are none, solves them, passes the results on.
+fn solve_batches(
+    rx: &Mutex<Receiver<Batch>>,
+    tx: &std::sync::mpsc::Sender<Solved>,
+    settings: fop::Settings,
+    objective: Option<fop::Objective>,
+) {
+    let mut worker = Worker::new(settings, objective);
+    loop {
+        let next = rx
+            .lock()
+            .expect("no worker panics holding the queue")
+            .recv();
+        let Ok(batch) = next else {
+            return;
+        };
+        let done = batch
+            .lines
+            .iter()
+            .map(|(line, text)| match text {
+                Ok(text) => worker.solve(&read_problem_line(*line, text)),
+                Err(message) => not_text(*line, message),
+            })
+            .collect();
+        let solved = Solved {
+            index: batch.index,
+            done,
+            bytes: batch.bytes,
+        };
+        if tx.send(solved).is_err() {
+            return;
+        }
+    }
+}
+
+/// The writer: results in input order as the batches complete. Err if the output failed
+/// (the message has been printed).
+fn write_in_order(
+    rx: &Receiver<Solved>,
+    out: &mut impl Write,
+    tally: &mut Tally,
+    bar: &indicatif::ProgressBar,
+    name: &str,
+) -> Result<(), ()> {
+    let mut pending = BTreeMap::new();
+    let mut next = 0;
+    for solved in rx {
+        pending.insert(solved.index, solved);
+        while let Some(batch) = pending.remove(&next) {
+            for done in &batch.done {
+                if let Some(m) = &done.message {
+                    bar.suspend(|| eprintln!("fop solve: {name}: {m}"));
+                }
+                tally.add(done.outcome);
+                write_line(out, &done.line)?;
+            }
+            // Whole batches out at once: a reader of the output sees results promptly.
+            flush(out)?;
+            bar.inc(batch.bytes);
+            bar.set_message(format!("{} solved", tally.total));
+            next += 1;
+        }
+    }
+    Ok(())
 }

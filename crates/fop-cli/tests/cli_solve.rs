@@ -258,3 +258,112 @@ fn a_closed_output_pipe_is_not_a_crash() {
     assert!(o.status.code().is_some(), "killed by a signal: {err}");
     assert!(!err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn results_stream_in_input_order_with_bad_lines_answered_in_place() {
+    // Several batches of the pipeline, a blank line, a malformed line and a line that is
+    // not UTF-8 among them.
+    let text = stdout(&fop(&["gen", "--seed", "4", "--count", "1500"], b""));
+    let mut input = Vec::new();
+    let mut expected_lines = Vec::new();
+    let mut bad = Vec::new();
+    let mut line = 0;
+    for (k, l) in text.lines().enumerate() {
+        line += 1;
+        input.extend_from_slice(l.as_bytes());
+        input.push(b'\n');
+        expected_lines.push(line);
+        if k == 700 {
+            line += 1;
+            input.extend_from_slice(b"\n");
+            line += 1;
+            input.extend_from_slice(b"{\"contacts\": [}\n");
+            expected_lines.push(line);
+            bad.push(line);
+            line += 1;
+            input.extend_from_slice(b"{\"name\": \"\xff\"}\n");
+            expected_lines.push(line);
+            bad.push(line);
+        }
+    }
+    let o = fop(&["solve", "-", "--threads", "2"], &input);
+    assert_eq!(code(&o), 2, "bad lines exit 2: {}", stderr(&o));
+    let rs = results(&o);
+    let lines: Vec<usize> = rs
+        .iter()
+        .map(|r| r["line"].as_u64().unwrap() as usize)
+        .collect();
+    assert_eq!(
+        lines, expected_lines,
+        "one result per document, in input order"
+    );
+    for r in &rs {
+        let l = r["line"].as_u64().unwrap() as usize;
+        assert_eq!(r["status"] == "error", bad.contains(&l), "line {l}: {r}");
+    }
+    // The summary counts what was written.
+    let err = stderr(&o);
+    let summary = err.lines().last().unwrap();
+    let optimal = rs.iter().filter(|r| r["status"] == "optimal").count();
+    let infeasible = rs.iter().filter(|r| r["status"] == "infeasible").count();
+    assert!(
+        summary.starts_with("fop solve: 1502 problems in ")
+            && summary.contains(&format!("{optimal} optimal"))
+            && summary.contains(&format!("{infeasible} infeasible"))
+            && summary.contains("2 bad input"),
+        "{summary}"
+    );
+    assert!(err.contains("not UTF-8"), "{err}");
+    // The same answers as a single-threaded run.
+    let one = fop(&["solve", "-", "--threads", "1"], &input);
+    let strip = |rs: Vec<Value>| -> Vec<Value> {
+        rs.into_iter()
+            .map(|mut r| {
+                r.as_object_mut().unwrap().remove("solve_time_us");
+                r
+            })
+            .collect()
+    };
+    assert_eq!(strip(results(&one)), strip(rs));
+}
+
+#[test]
+fn each_answer_comes_out_before_the_next_problem_is_written() {
+    use std::io::{BufRead, BufReader, Write};
+    use std::process::{Command, Stdio};
+    use std::sync::mpsc;
+    use std::time::Duration;
+    let text = stdout(&fop(&["gen", "--seed", "2", "--count", "3"], b""));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_fop"))
+        .args(["solve", "-"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut input = child.stdin.take().unwrap();
+    let (tx, rx) = mpsc::channel();
+    let out = child.stdout.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        for line in BufReader::new(out).lines() {
+            if tx.send(line.unwrap()).is_err() {
+                return;
+            }
+        }
+    });
+    // A planner writing one problem at a time, waiting for each answer: the pipe stays open.
+    for (k, problem) in text.lines().enumerate() {
+        input.write_all(problem.as_bytes()).unwrap();
+        input.write_all(b"\n").unwrap();
+        input.flush().unwrap();
+        let answer = rx
+            .recv_timeout(Duration::from_secs(20))
+            .expect("an answer while the input is still open");
+        let r: Value = serde_json::from_str(&answer).unwrap();
+        assert_eq!(r["line"], k + 1);
+    }
+    drop(input);
+    let o = child.wait_with_output().unwrap();
+    reader.join().unwrap();
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+}

@@ -504,27 +504,40 @@ pub struct Entry {
 /// A corpus line `{"problem": {...}, "reference": {...}}` is accepted too: its problem is
 /// read and its reference returned alongside.
 pub fn read_problems(text: &str) -> Vec<Entry> {
-    read_documents(text)
-        .into_iter()
-        .map(|d| {
-            let line = d.line;
-            match d.value {
-                Err(e) => Entry {
-                    line,
-                    problem: Err(e),
-                    reference: None,
-                },
-                Ok(v) => {
-                    let (problem, reference) = split_corpus_line(&v);
-                    Entry {
-                        line,
-                        problem: problem_file_from_value(problem).map_err(|e| e.on_line(line)),
-                        reference: reference.cloned(),
-                    }
-                }
+    read_documents(text).into_iter().map(entry_of).collect()
+}
+
+/// Whether `line` is a complete JSON value on its own: the first non-blank line of a JSON
+/// Lines input is, that of a pretty-printed document is not (see [`read_documents`]).
+pub fn is_complete_json(line: &str) -> bool {
+    json::parse(line.strip_prefix('\u{feff}').unwrap_or(line)).is_ok()
+}
+
+/// Reads line `line` (1-based) of a JSON Lines input, `text`, as [`read_problems`] reads
+/// each line of such an input: for reading a stream line by line.
+pub fn read_problem_line(line: usize, text: &str) -> Entry {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    entry_of(document(line, json::parse(text)))
+}
+
+/// A document's problem (and reference, for a corpus line).
+fn entry_of(d: Document) -> Entry {
+    let line = d.line;
+    match d.value {
+        Err(e) => Entry {
+            line,
+            problem: Err(e),
+            reference: None,
+        },
+        Ok(v) => {
+            let (problem, reference) = split_corpus_line(&v);
+            Entry {
+                line,
+                problem: problem_file_from_value(problem).map_err(|e| e.on_line(line)),
+                reference: reference.cloned(),
             }
-        })
-        .collect()
+        }
+    }
 }
 
 /// For a corpus line (an object with `problem` and no `contacts`), its problem and

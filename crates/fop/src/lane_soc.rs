@@ -119,10 +119,21 @@ pub(crate) struct LaneNt<const N: usize> {
 }
 
 impl<const N: usize> LaneNt<N> {
-    /// The identity scaling in every lane.
+    /// The identity scaling in every lane (w̄ = e, η = 1, θ = 0), written out: it is what
+    /// every new chunk starts with.
     #[inline(always)]
     pub fn identity() -> Self {
-        Self::from_point(&unit(), F::splat(1.0), N)
+        let one = F::splat(1.0);
+        let mut u = zeros();
+        if N > 1 {
+            u[1] = one;
+        }
+        Self {
+            eta: one,
+            u,
+            ep: one,
+            pow: [(one, one, one); 4],
+        }
     }
 
     /// The scalings with points w̄ (det w̄ = 1) and factors η.
@@ -533,6 +544,13 @@ mod tests {
             assert!(a == b || (a - b).abs() <= 1e-13 * b.abs(), "{a} {b}");
             assert!((dets.0[l] - soc::det(&s[l])).abs() <= 1e-15 * s[l].norm_squared());
         }
+    }
+
+    #[test]
+    fn the_written_out_identity_is_the_scaling_of_e() {
+        let a = LaneNt::<4>::identity();
+        let b = LaneNt::<4>::from_point(&unit(), F::splat(1.0), 4);
+        assert_eq!(a.lane(0), b.lane(0));
     }
 
     #[test]
