@@ -45,10 +45,15 @@ fn solves_and_updates_allocate_nothing() {
     cases.extend(corpus::load("objectives-bounds.jsonl"));
     cases.extend(corpus::load("grasp-soft.jsonl"));
     for case in cases.iter().step_by(2) {
-        for obj in [case.problem.objective, Objective::SumSquares] {
+        // At 1e-3 `Method::Auto` warm-starts (barrier); at 1e-6 it solves cold (primal–dual).
+        for (obj, tol) in [
+            (case.problem.objective, 1e-6),
+            (Objective::SumSquares, 1e-6),
+            (case.problem.objective, 1e-3),
+        ] {
             let mut p = case.problem.clone();
             p.objective = obj;
-            let mut solver = Solver::new(&p, Settings::with_rel_tol(1e-6)).expect("setup");
+            let mut solver = Solver::new(&p, Settings::with_rel_tol(tol)).expect("setup");
             let (n, status) = count(|| solver.solve().status);
             assert_eq!(n, 0, "cold solve of {} allocated {n} times", case.name);
             if status == Status::Infeasible {

@@ -88,3 +88,23 @@ fn the_checks_reject_answers_that_do_not_fit_the_problem() {
     }
     assert!(seen.iter().all(|s| *s), "{seen:?}");
 }
+
+/// Found by the 10⁶-problem run (seed 2): a three-contact `sum_squares` grasp whose every
+/// holding force is over 10⁸ times its load. The primal–dual KKT factors lose the accuracy
+/// an exact equilibrium needs there; before, forces 4e-6 out of equilibrium were reported
+/// optimal. The proved bound decides it: practically infeasible, with a checked bound.
+#[test]
+fn a_grasp_needing_forces_over_1e8_times_its_load_is_practically_infeasible() {
+    let problem = stress::problem(2, 648_623);
+    for rel_tol in [1e-3, 1e-6] {
+        let mut solver = Solver::new(&problem, Settings::with_rel_tol(rel_tol)).expect("setup");
+        let sol = solver.solve();
+        verify_solution(&problem, sol, rel_tol, Settings::default().abs_tol)
+            .unwrap_or_else(|e| panic!("rel_tol {rel_tol}: {e}"));
+        assert_eq!(
+            sol.status,
+            Status::PracticallyInfeasible,
+            "rel_tol {rel_tol}"
+        );
+    }
+}

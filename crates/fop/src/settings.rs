@@ -6,7 +6,9 @@ use crate::problem::{Field, SetupError};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 pub enum Method {
     /// The primal–dual method for cold solves, the paper's barrier method for warm starts
-    /// (started from the last solution, whichever method found it).
+    /// (started from the last solution, whichever method found it) at tolerances of
+    /// `rel_tol` ≥ 1e-3; at tighter ones every solve is a primal–dual cold solve, because
+    /// there a warm barrier solve takes more Newton steps than a cold primal–dual one.
     #[default]
     Auto,
     /// Always the primal–dual method, from cold (it warm-starts poorly).
@@ -54,7 +56,7 @@ pub struct Settings {
     pub method: Method,
     /// Start each solve after the first from the previous solution; default true.
     pub warm_start: bool,
-    /// Newton steps a warm start may take before falling back to a cold start; default 6.
+    /// Newton steps a warm start may take before falling back to a cold start; default 8.
     pub warm_start_max_steps: u32,
     /// Stop as soon as a feasible force with objective below this value is known (§VI-A U).
     pub upper_target: Option<f64>,

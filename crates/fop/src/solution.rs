@@ -13,7 +13,7 @@ pub enum Status {
     /// No contact forces can hold the object; `certificate` proves it (eq. 18).
     Infeasible = 2,
     /// The problem lies within the feasibility tolerance of the boundary: any holding force is
-    /// at least `lower_bound`, larger than 1e9 times the wrench scale. Infeasible for all
+    /// at least `lower_bound`, larger than 1e8 times the wrench scale. Infeasible for all
     /// practical purposes; no strict certificate.
     PracticallyInfeasible = 3,
     /// Early exit: feasible forces with `value` below the upper target were found (§VI-A).

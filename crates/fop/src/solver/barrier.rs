@@ -216,9 +216,10 @@ impl Solver {
         self.soft.gather_step();
     }
 
-    /// Equilibrium residual small enough to count as satisfied.
-    pub(crate) fn is_feasible(&self, rp: f64, value: f64) -> bool {
-        rp <= 1e-10 * (1.0 + value.abs())
+    /// Equilibrium residual small enough to count as satisfied, relative to the wrench
+    /// (norm one internally) and the forces' magnitude `force`.
+    pub(crate) fn is_feasible(&self, rp: f64, force: f64) -> bool {
+        rp <= 1e-10 * (1.0 + force.abs())
     }
 
     /// Θ of the objective's phase II.
@@ -345,7 +346,7 @@ impl Solver {
                 return Outcome::Done(Status::NumericalTrouble);
             };
             let value = self.current_value::<K>();
-            let feasible = self.is_feasible(rp, value);
+            let feasible = self.is_feasible(rp, K::force_scale(value));
             let Some(dir) = self.direction::<K>(&acc) else {
                 return Outcome::Done(Status::NumericalTrouble);
             };

@@ -48,6 +48,12 @@ use primal_dual::PdGlobal;
 
 /// A null-direction component of the wrench above this (relative) makes it unreachable.
 const NULL_TOL: f64 = 1e-9;
+/// With [`Method::Auto`], the tightest `rel_tol` at which a solve is warm-started. Measured
+/// along smooth wrench trajectories (`examples/measure/warm_trajectory.rs`, 46 400 solves per
+/// tolerance): warm barrier solves took 3.22 / 5.56 / 8.73 / 14.11 / 16.06 Newton steps
+/// against 4.64 / 5.62 / 6.51 / 7.36 / 8.19 cold primal–dual iterations at 1e-2 … 1e-6, so
+/// below 1e-3 the cold solve is the cheaper one.
+const AUTO_WARM_MIN_REL_TOL: f64 = 1e-3;
 
 /// The barrier method's iterate besides the forces: multipliers ν, shared scalar s, t.
 #[derive(Clone, Copy, Debug)]
@@ -491,6 +497,7 @@ impl Solver {
         let method = self.settings.method;
         if warm
             && method != Method::PrimalDual
+            && (method == Method::Barrier || self.settings.rel_tol >= AUTO_WARM_MIN_REL_TOL)
             && let Some(ws) = self.warm
         {
             match self.warm_start::<K>(ws) {

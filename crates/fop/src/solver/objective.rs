@@ -28,6 +28,16 @@ pub(crate) trait Mode: Subproblem + Conic {
     /// The objective at forces with these values.
     fn value(v: &Values) -> f64;
 
+    /// The force magnitude a value stands for (its DEGREE-th root): the scale against which
+    /// an equilibrium residual, a force, is judged.
+    fn force_scale(value: f64) -> f64 {
+        match Self::DEGREE {
+            1 => value.abs(),
+            2 => value.abs().sqrt(),
+            d => value.abs().powf(1.0 / f64::from(d)),
+        }
+    }
+
     /// What the shared epigraph scalar bounds at these forces (max ‖f_i‖ or max f_z,i);
     /// None for objectives without one.
     fn epigraph_base(_v: &Values) -> Option<f64> {

@@ -69,13 +69,13 @@ const STEP_MIN: f64 = 1e-10;
 const CERTIFY_ROUNDS: usize = 4;
 /// Relative margin by which a certified point's normal forces sit inside their cones.
 const CERTIFY_MARGIN: f64 = 4.0 * f64::EPSILON;
-/// Equilibrium residual (relative to the wrench and the value, internal units) a certified
+/// Equilibrium residual (relative to the wrench and the forces, internal units) a certified
 /// point may have: far below any tolerance's effect on the value, far above roundoff.
 const CERTIFY_RESIDUAL: f64 = 1e-12;
 /// Holding forces this many times the wrench (internal units: the wrench has norm one) are
 /// infeasible for all practical purposes: a solve that proves every holding force at least
 /// this large reports `PracticallyInfeasible` rather than an optimum.
-const PRACTICAL_LIMIT: f64 = 1e9;
+const PRACTICAL_LIMIT: f64 = 1e8;
 
 /// The second-order cones of one kind of W contacts (one per lane): the iterates, their
 /// scalings and the current directions.
@@ -1709,17 +1709,24 @@ impl Solver {
     fn pd_primal_point<K: Mode>(&mut self, tau: f64) -> Option<f64> {
         self.point.take_slack_forces(1.0 / tau);
         self.soft.take_slack_forces(1.0 / tau);
+        // The metric correction is the better one while the KKT factor is accurate; once a
+        // round leaves a larger residual than the one before (a factor ruined by the scales
+        // of a grasp near its feasibility boundary), the least-norm correction takes over.
+        let mut metric = true;
+        let mut last = f64::INFINITY;
         for _ in 0..CERTIFY_ROUNDS {
             self.point.clamp_into_cones(CERTIFY_MARGIN);
             self.soft.clamp_into_cones(CERTIFY_MARGIN);
             let r = self.point.af() + self.soft.af() + self.w;
             let value = self.current_value::<K>();
             trace!("   certify rp {:.3e} value {value:.9e}", r.norm());
-            if r.norm() <= CERTIFY_RESIDUAL * (1.0 + value.abs()) {
+            if r.norm() <= CERTIFY_RESIDUAL * (1.0 + K::force_scale(value)) {
                 self.feasible_forces = true;
                 return Some(value);
             }
-            if !self.pd_equilibrium_correction::<K>(&r) {
+            metric &= r.norm() < last;
+            last = r.norm();
+            if !(metric && self.pd_equilibrium_correction::<K>(&r)) {
                 let lr = self.lambda_pinv(&r);
                 self.point.correct(&lr);
                 self.soft.correct(&lr);
@@ -1776,9 +1783,18 @@ impl Solver {
     }
 
     /// The method cannot continue: report the last certified primal point if any.
+    /// A stop with a dual bound beyond the practical limit is a decision, not a failure:
+    /// near the feasibility boundary the KKT factors lose the accuracy an exact equilibrium
+    /// needs before the embedding's certificate is exact, but the bound is proved either way.
     fn pd_stopped<K: Mode>(&mut self, status: Status) -> Status {
         if self.pd.tau > 0.0 && self.pd_primal_point::<K>(self.pd.tau).is_none() {
             self.feasible_forces = false;
+        }
+        if !self.feasible_forces && self.best_bound >= PRACTICAL_LIMIT.powi(K::DEGREE) {
+            let v = self.pd.best_dual;
+            self.write_certificate(&v, None);
+            self.solution.lower_bound = self.best_bound * self.unit();
+            return Status::PracticallyInfeasible;
         }
         status
     }
