@@ -326,8 +326,9 @@ pub fn is_certified(status: Status) -> bool {
 /// Checks a solve's answer independently, whatever its status: an optimal answer's forces
 /// hold the object (to 1e-6 relative), its bound is below its value and within the
 /// tolerance, and its dual vector proves (almost) that bound; an infeasible answer's
-/// certificate passes [`check_certificate`] at 1e-9; a practically infeasible one proves a
-/// bound above 1e8 times the wrench. Every other status is an error.
+/// certificate passes [`check_certificate`] at 1e-9; a practically infeasible one has a
+/// bound above 10⁴ times the wrench that its dual vector proves. Every other status is an
+/// error.
 pub fn verify_solution(
     problem: &Problem,
     sol: &Solution,
@@ -365,14 +366,26 @@ pub fn verify_solution(
             check_certificate(problem, cert, 1e-9).map(|_| ())
         }
         Status::PracticallyInfeasible => {
+            // The bound must be absurd for the load (the solver's limit is 10⁶ in its own
+            // normalised units; 10⁴ leaves room for the normalisation) and, where it can be
+            // computed here, proved by the reported dual vector.
             let w = norm(&problem.wrench).max(1e-300);
-            if sol.lower_bound > 1e8 * w {
-                Ok(())
-            } else {
-                Err(format!(
+            let force = match problem.objective {
+                Objective::SumSquares => sol.lower_bound.max(0.0).sqrt(),
+                _ => sol.lower_bound,
+            };
+            if !(force > 1e4 * w) {
+                return Err(format!(
                     "practically infeasible with bound only {}",
                     sol.lower_bound
-                ))
+                ));
+            }
+            match dual_bound(problem, &sol.dual) {
+                Some(b) if b < sol.lower_bound * (1.0 - 1e-3) => Err(format!(
+                    "practically infeasible: dual proves {b}, reported bound {}",
+                    sol.lower_bound
+                )),
+                _ => Ok(()),
             }
         }
         s => Err(format!(

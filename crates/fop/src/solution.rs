@@ -13,7 +13,9 @@ pub enum Status {
     /// No contact forces can hold the object; `certificate` proves it (eq. 18).
     Infeasible = 2,
     /// The problem lies within the feasibility tolerance of the boundary: any holding force is
-    /// at least `lower_bound`, larger than 1e8 times the wrench scale. Infeasible for all
+    /// at least `lower_bound`, more than 10⁹ times the wrench (10⁶ times if the solve stopped
+    /// without forces in exact equilibrium; both in the solver's normalised units, squared for
+    /// `sum_squares`). Infeasible for all
     /// practical purposes; no strict certificate.
     PracticallyInfeasible = 3,
     /// Early exit: feasible forces with `value` below the upper target were found (§VI-A).

@@ -75,7 +75,12 @@ const CERTIFY_RESIDUAL: f64 = 1e-12;
 /// Holding forces this many times the wrench (internal units: the wrench has norm one) are
 /// infeasible for all practical purposes: a solve that proves every holding force at least
 /// this large reports `PracticallyInfeasible` rather than an optimum.
-const PRACTICAL_LIMIT: f64 = 1e8;
+const PRACTICAL_LIMIT: f64 = 1e9;
+/// The same for a solve that stops without forces in exact equilibrium: from about this
+/// ratio on, the KKT factors of a grasp this close to its feasibility boundary no longer give
+/// them (found in 10⁶-problem stress runs). No reference answer in the corpora comes within
+/// 10⁴ of it (the largest is 87 times the wrench).
+const STOPPED_PRACTICAL_LIMIT: f64 = 1e6;
 
 /// The second-order cones of one kind of W contacts (one per lane): the iterates, their
 /// scalings and the current directions.
@@ -1790,7 +1795,7 @@ impl Solver {
         if self.pd.tau > 0.0 && self.pd_primal_point::<K>(self.pd.tau).is_none() {
             self.feasible_forces = false;
         }
-        if !self.feasible_forces && self.best_bound >= PRACTICAL_LIMIT.powi(K::DEGREE) {
+        if !self.feasible_forces && self.best_bound >= STOPPED_PRACTICAL_LIMIT.powi(K::DEGREE) {
             let v = self.pd.best_dual;
             self.write_certificate(&v, None);
             self.solution.lower_bound = self.best_bound * self.unit();
