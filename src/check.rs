@@ -374,7 +374,7 @@ pub fn verify_solution(
                 Objective::SumSquares => sol.lower_bound.max(0.0).sqrt(),
                 _ => sol.lower_bound,
             };
-            if !(force > 1e4 * w) {
+            if force.is_nan() || force <= 1e4 * w {
                 return Err(format!(
                     "practically infeasible with bound only {}",
                     sol.lower_bound
