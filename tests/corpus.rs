@@ -1,12 +1,12 @@
-//! Every line of the reference corpora, at ε_rel = 1e-2, 1e-6 and 1e-8: the status agrees with the
+//! Every line of the reference corpora, at ε_rel = 1e-2, 1e-3, 1e-6 and 1e-8: the status agrees with the
 //! reference; optimal answers bracket the reference (lower_bound ≤ F* ≤ value) within the
 //! requested gap, with forces that hold the object and a dual vector that proves the bound when
 //! recomputed independently; infeasible answers carry a certificate an independent check
 //! accepts.
 //!
-//! At 1e-6 and below a solve may end uncertified (iteration limit or numerical trouble near
-//! the cone boundary); such answers must still bracket the reference with their best certified
-//! bound, are printed, and may not exceed 3% of a corpus at 1e-6 and 5% at 1e-8.
+//! With the default method (primal–dual cold solves) no line may end uncertified at any of
+//! these tolerances. (The paper's barrier method, not run here, leaves a few uncertified at
+//! 1e-8; an uncertified answer must still bracket the reference with its best bound.)
 
 use fop::{Settings, Solver, Status};
 use fop_workspace::check::{check_certificate, check_forces, dual_bound};
@@ -114,13 +114,7 @@ fn run(file: &str, rel_tol: f64) -> Tally {
         cases.len(),
         failures.join("\n")
     );
-    let uncertified_allowed = if rel_tol >= 1e-3 {
-        0
-    } else if rel_tol >= 1e-7 {
-        cases.len() * 3 / 100
-    } else {
-        cases.len() * 5 / 100
-    };
+    let uncertified_allowed = 0;
     assert!(
         tally.uncertified <= uncertified_allowed,
         "{file} at rel {rel_tol:e}: {} uncertified solves ({tally:?})",
@@ -192,4 +186,24 @@ fn objectives_bounds_rel_1e_6() {
 #[test]
 fn objectives_bounds_rel_1e_8() {
     run("objectives-bounds.jsonl", 1e-8);
+}
+
+#[test]
+fn grasp_point_rel_1e_3() {
+    run("grasp-point.jsonl", 1e-3);
+}
+
+#[test]
+fn many_contacts_rel_1e_3() {
+    run("many-contacts.jsonl", 1e-3);
+}
+
+#[test]
+fn grasp_soft_rel_1e_3() {
+    run("grasp-soft.jsonl", 1e-3);
+}
+
+#[test]
+fn objectives_bounds_rel_1e_3() {
+    run("objectives-bounds.jsonl", 1e-3);
 }
