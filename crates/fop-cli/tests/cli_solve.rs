@@ -13,6 +13,18 @@ fn results(o: &std::process::Output) -> Vec<Value> {
         .collect()
 }
 
+/// `fop solve -` with every stream piped, for tests that feed and read it concurrently.
+fn spawn_solve_stdin() -> std::process::Child {
+    use std::process::{Command, Stdio};
+    Command::new(env!("CARGO_BIN_EXE_fop"))
+        .args(["solve", "-"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
 fn arr(v: &Value) -> Vec<f64> {
     v.as_array()
         .unwrap()
@@ -235,15 +247,8 @@ fn single_pretty_documents_and_corpus_lines_are_accepted() {
 #[test]
 fn a_closed_output_pipe_is_not_a_crash() {
     use std::io::{Read, Write};
-    use std::process::{Command, Stdio};
     let text = stdout(&fop(&["gen", "--seed", "1", "--count", "3000"], b""));
-    let mut child = Command::new(env!("CARGO_BIN_EXE_fop"))
-        .args(["solve", "-"])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_solve_stdin();
     let mut input = child.stdin.take().unwrap();
     let writer = std::thread::spawn(move || {
         let _ = input.write_all(text.as_bytes());
@@ -330,17 +335,10 @@ fn results_stream_in_input_order_with_bad_lines_answered_in_place() {
 #[test]
 fn each_answer_comes_out_before_the_next_problem_is_written() {
     use std::io::{BufRead, BufReader, Write};
-    use std::process::{Command, Stdio};
     use std::sync::mpsc;
     use std::time::Duration;
     let text = stdout(&fop(&["gen", "--seed", "2", "--count", "3"], b""));
-    let mut child = Command::new(env!("CARGO_BIN_EXE_fop"))
-        .args(["solve", "-"])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_solve_stdin();
     let mut input = child.stdin.take().unwrap();
     let (tx, rx) = mpsc::channel();
     let out = child.stdout.take().unwrap();
