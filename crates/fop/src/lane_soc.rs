@@ -239,6 +239,35 @@ impl<const N: usize> LaneNt<N> {
         self.power(v, 3, n)
     }
 
+    /// W⁻² written out lane by lane (`Nt::inv2_matrix`): η⁻² [c, −ŝûᵀ; −ŝû, I + (c − 1)ûûᵀ]
+    /// with c = cosh 2θ, ŝ = sinh 2θ; n is the cone's dimension.
+    #[inline(always)]
+    pub fn inv2_matrix(&self, n: usize) -> [[F; N]; N] {
+        let a = self.pow[3].0;
+        let (e, ie) = (self.ep, self.pow[1].1);
+        let half_sinh = 0.5 * (e - ie);
+        let (e2, ie2) = (self.pow[2].1, self.pow[2].2);
+        let cosh2 = 0.5 * (e2 + ie2);
+        let sinh2 = 0.5 * (e2 - ie2);
+        // c − 1 = 2 sinh²θ, without the cancellation of cosh 2θ − 1 for small θ.
+        let cm1 = 2.0 * half_sinh * half_sinh;
+        let mut m = [[F::zero(); N]; N];
+        m[0][0] = a * cosh2;
+        let off = a * sinh2;
+        let body = a * cm1;
+        for j in 1..n {
+            let v = -(off * self.u[j]);
+            m[0][j] = v;
+            m[j][0] = v;
+            let bj = body * self.u[j];
+            for k in 1..n {
+                m[j][k] = bj * self.u[k];
+            }
+            m[j][j] += a;
+        }
+        m
+    }
+
     /// Lane `l`'s scaling.
     pub fn lane(&self, l: usize) -> Nt<N> {
         Nt {

@@ -22,9 +22,19 @@ pub(crate) const W: usize = 4;
 #[repr(C, align(32))]
 pub(crate) struct F(pub [f64; W]);
 
-/// One condition per lane.
+/// One condition per lane, all bits set where true (as a vector compare gives it, so that
+/// masks, their combinations and selects compile to vector instructions).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub(crate) struct Mask(pub [bool; W]);
+pub(crate) struct Mask(pub [u64; W]);
+
+/// A set lane of a [`Mask`].
+const SET: u64 = u64::MAX;
+
+/// The mask lane of a condition.
+#[inline(always)]
+const fn bits(b: bool) -> u64 {
+    (b as u64).wrapping_neg()
+}
 
 impl F {
     /// Every lane `x`.
@@ -80,33 +90,37 @@ impl F {
     /// Lanes where `self < b`.
     #[inline(always)]
     pub fn lt(self, b: F) -> Mask {
-        Mask(std::array::from_fn(|l| self.0[l] < b.0[l]))
+        Mask(std::array::from_fn(|l| bits(self.0[l] < b.0[l])))
     }
 
     /// Lanes where `self > b`.
     #[inline(always)]
     pub fn gt(self, b: F) -> Mask {
-        Mask(std::array::from_fn(|l| self.0[l] > b.0[l]))
+        Mask(std::array::from_fn(|l| bits(self.0[l] > b.0[l])))
     }
 
     /// Lanes where `self <= b`.
     #[inline(always)]
     pub fn le(self, b: F) -> Mask {
-        Mask(std::array::from_fn(|l| self.0[l] <= b.0[l]))
+        Mask(std::array::from_fn(|l| bits(self.0[l] <= b.0[l])))
     }
 
     /// Lanes that are neither infinite nor NaN.
     #[inline(always)]
     pub fn is_finite(self) -> Mask {
-        Mask(std::array::from_fn(|l| self.0[l].is_finite()))
+        Mask(std::array::from_fn(|l| {
+            bits(self.0[l].abs() < f64::INFINITY)
+        }))
     }
 
     /// `a` where `m`, else `b`.
     #[inline(always)]
     pub fn select(m: Mask, a: F, b: F) -> Self {
-        F(std::array::from_fn(
-            |l| if m.0[l] { a.0[l] } else { b.0[l] },
-        ))
+        // A bitwise blend: the same result as choosing lane by lane, as vector instructions.
+        F(std::array::from_fn(|l| {
+            let k = m.0[l];
+            f64::from_bits((a.0[l].to_bits() & k) | (b.0[l].to_bits() & !k))
+        }))
     }
 
     /// Sum of the first `n` lanes, in lane order.
@@ -139,25 +153,39 @@ impl Mask {
     /// Every lane set.
     #[inline(always)]
     pub const fn all_set() -> Mask {
-        Mask([true; W])
+        Mask([SET; W])
     }
 
     /// The first `n` lanes set.
     #[inline(always)]
     pub fn first(n: usize) -> Mask {
-        Mask(std::array::from_fn(|l| l < n))
+        Mask(std::array::from_fn(|l| bits(l < n)))
+    }
+
+    /// Whether lane `l` is set.
+    #[inline(always)]
+    pub fn lane(self, l: usize) -> bool {
+        self.0[l] != 0
+    }
+
+    /// Sets lane `l` to `on`.
+    #[inline(always)]
+    pub fn set(&mut self, l: usize, on: bool) {
+        self.0[l] = bits(on);
     }
 
     /// 1.0 where set, 0.0 elsewhere.
     #[inline(always)]
     pub fn ones(self) -> F {
-        F(self.0.map(|b| if b { 1.0 } else { 0.0 }))
+        F(std::array::from_fn(|l| {
+            f64::from_bits(self.0[l] & 1.0f64.to_bits())
+        }))
     }
 
     /// Lane-wise and.
     #[inline(always)]
     pub fn and(self, b: Mask) -> Mask {
-        Mask(std::array::from_fn(|l| self.0[l] && b.0[l]))
+        Mask(std::array::from_fn(|l| self.0[l] & b.0[l]))
     }
 
     /// Lane-wise not.
@@ -169,19 +197,19 @@ impl Mask {
     /// Lane-wise or.
     #[inline(always)]
     pub fn or(self, b: Mask) -> Mask {
-        Mask(std::array::from_fn(|l| self.0[l] || b.0[l]))
+        Mask(std::array::from_fn(|l| self.0[l] | b.0[l]))
     }
 
     /// Whether any of the first `n` lanes is set.
     #[inline(always)]
     pub fn any(self, n: usize) -> bool {
-        self.0[..n].iter().any(|&b| b)
+        self.0[..n].iter().any(|&b| b != 0)
     }
 
     /// Whether all of the first `n` lanes are set.
     #[inline(always)]
     pub fn all(self, n: usize) -> bool {
-        self.0[..n].iter().all(|&b| b)
+        self.0[..n].iter().all(|&b| b != 0)
     }
 }
 

@@ -26,6 +26,8 @@ mod group;
 mod line_search;
 mod newton;
 mod objective;
+mod pd;
+mod pd_run;
 mod primal_dual;
 mod subproblem;
 
@@ -130,6 +132,11 @@ pub struct Solver {
     pd: PdGlobal,
     /// The primal–dual method's last factorised reduced system.
     pd_last: Option<newton::ReducedFactor>,
+    /// The primal–dual engine's state.
+    engines: pd::Engines,
+    /// Use the former primal–dual implementation (`FOP_ENGINE=old`, for side-by-side
+    /// comparisons while the engine replaces it).
+    old_engine: bool,
     warm: Option<WarmState>,
     solution: Solution,
 }
@@ -170,6 +177,8 @@ impl Solver {
             isa: Isa::detect(),
             pd: PdGlobal::new(),
             pd_last: None,
+            engines: pd::Engines::default(),
+            old_engine: std::env::var_os("FOP_ENGINE").is_some_and(|v| v == "old"),
             warm: None,
             solution: Solution::new(&[]),
         })
@@ -226,6 +235,8 @@ impl Solver {
         self.objective = problem.objective;
         self.degree = with_mode!(problem.objective, K => K::DEGREE);
         self.w_user = Vector6::from(problem.wrench);
+        self.engines
+            .resize(problem.objective, self.point.len(), self.soft.len());
         self.rebuild_frame();
         Ok(())
     }
@@ -513,7 +524,8 @@ impl Solver {
         }
         match method {
             Method::Barrier => self.barrier_cold::<K>(),
-            Method::Auto | Method::PrimalDual => self.primal_dual::<K>(),
+            Method::Auto | Method::PrimalDual if self.old_engine => self.primal_dual::<K>(),
+            Method::Auto | Method::PrimalDual => self.primal_dual_engine::<K>(),
         }
     }
 

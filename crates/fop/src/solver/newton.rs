@@ -35,9 +35,9 @@
 // Lanes and coordinates are indexed as in the formulas.
 #![allow(clippy::needless_range_loop)]
 
-use nalgebra::{Cholesky, Matrix6, SMatrix, SVector, U6, Vector6};
+use nalgebra::{Matrix6, SMatrix, SVector, Vector6};
 
-use crate::dense::cholesky_regularised;
+use crate::dense::{cholesky, cholesky_regularised};
 use crate::lanes::{F, Isa, Kernel, Mask, W};
 
 /// Sums over the blocks that form the reduced 7×7 matrix.
@@ -212,7 +212,7 @@ impl<const D: usize> Blocks<D> {
                 ch.q[j].0[l] = q[j];
             }
             ch.hss.0[l] = schur.unwrap_or(hss);
-            ch.schur_given.0[l] = schur.is_some();
+            ch.schur_given.set(l, schur.is_some());
         }
     }
 
@@ -387,7 +387,7 @@ impl<const D: usize> Kernel for FactorKernel<'_, D> {
                 ch.l = l;
                 if bad.any(n) {
                     for lane in 0..n {
-                        if !bad.0[lane] {
+                        if !bad.lane(lane) {
                             continue;
                         }
                         let h = SMatrix::<f64, D, D>::from_fn(|a, b| ch.h[a][b].0[lane]);
@@ -432,7 +432,7 @@ impl<const D: usize> Kernel for FactorKernel<'_, D> {
                     }
                 }
                 let schur = F::select(ch.schur_given, ch.hss, ch.hss - ztz);
-                let active = Mask(std::array::from_fn(|l| l < n));
+                let active = Mask::first(n);
                 sigma += F::select(active, schur, F::zero());
             }
             if self.local {
@@ -529,13 +529,27 @@ impl<const D: usize> Kernel for BackKernel<'_, D> {
     }
 }
 
-/// A factor L (lower triangular) with L Lᵀ equal to the reduced 6×6 matrix.
+/// A factor L (lower triangular) with L Lᵀ equal to the reduced 6×6 matrix: from a Cholesky
+/// factorisation of the formed matrix, or from a QR factorisation of rows whose Gram the
+/// matrix is (L = Rᵀ).
 #[derive(Clone, Debug)]
-enum Factor6 {
-    /// From a Cholesky factorisation of the formed matrix.
-    Cholesky(Cholesky<f64, U6>),
-    /// From a QR factorisation of the rows whose Gram is the matrix (L = Rᵀ).
-    Rows(Matrix6<f64>),
+struct Factor6 {
+    l: Matrix6<f64>,
+    /// 1 / L's diagonal.
+    inv_diag: Vector6<f64>,
+    /// Whether it came from the formed matrix (its pivots then tell whether it lost
+    /// accuracy).
+    formed: bool,
+}
+
+impl Factor6 {
+    fn new(l: Matrix6<f64>, formed: bool) -> Self {
+        Self {
+            inv_diag: Vector6::from_fn(|k, _| 1.0 / l[(k, k)]),
+            l,
+            formed,
+        }
+    }
 }
 
 /// The factorised reduced system: a factor of S22 + s21 s21ᵀ/s11 and the shared scalar's
@@ -576,9 +590,9 @@ impl ReducedFactor {
         for k in 0..6 {
             m[(k, k)] += null_mask[k];
         }
-        let chol = cholesky6_regularised(m)?;
+        let l = cholesky6_regularised(m)?;
         Some(Self {
-            factor: Factor6::Cholesky(chol),
+            factor: Factor6::new(l, true),
             s11,
             s21: sums.s21,
         })
@@ -587,10 +601,10 @@ impl ReducedFactor {
     /// Whether the factor's pivots say the formed matrix was too ill-conditioned for its
     /// small directions to survive (then [`ReducedFactor::from_rows`] is the accurate way).
     pub fn lost_accuracy(&self) -> bool {
-        let Factor6::Cholesky(c) = &self.factor else {
+        if !self.factor.formed {
             return false;
-        };
-        let l = c.l_dirty();
+        }
+        let l = &self.factor.l;
         let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
         for k in 0..6 {
             lo = lo.min(l[(k, k)].abs());
@@ -644,7 +658,7 @@ impl ReducedFactor {
             return None;
         }
         Some(Self {
-            factor: Factor6::Rows(r.transpose()),
+            factor: Factor6::new(r.transpose(), false),
             s11,
             s21: sums.s21,
         })
@@ -652,27 +666,23 @@ impl ReducedFactor {
 
     /// Solves (L Lᵀ) x = b.
     fn solve6(&self, b: &Vector6<f64>) -> Vector6<f64> {
-        match &self.factor {
-            Factor6::Cholesky(c) => c.solve(b),
-            Factor6::Rows(l) => {
-                let mut x = *b;
-                for i in 0..6 {
-                    let mut s = x[i];
-                    for k in 0..i {
-                        s -= l[(i, k)] * x[k];
-                    }
-                    x[i] = s / l[(i, i)];
-                }
-                for i in (0..6).rev() {
-                    let mut s = x[i];
-                    for k in i + 1..6 {
-                        s -= l[(k, i)] * x[k];
-                    }
-                    x[i] = s / l[(i, i)];
-                }
-                x
+        let (l, inv) = (&self.factor.l, &self.factor.inv_diag);
+        let mut x = *b;
+        for i in 0..6 {
+            let mut s = x[i];
+            for k in 0..i {
+                s -= l[(i, k)] * x[k];
             }
+            x[i] = s * inv[i];
         }
+        for i in (0..6).rev() {
+            let mut s = x[i];
+            for k in i + 1..6 {
+                s -= l[(k, i)] * x[k];
+            }
+            x[i] = s * inv[i];
+        }
+        x
     }
 
     /// The shared step ds and the multiplier step dν for a right-hand side whose block parts
@@ -706,9 +716,9 @@ const REDUCED_RETRIES: usize = 8;
 /// (its condition number beyond 1e16, as at the very end of an interior-point solve), of the
 /// matrix plus a small diagonal shift relative to its largest diagonal entry. The shifted
 /// factor gives an inexact step, which iterative refinement or the next iteration corrects.
-fn cholesky6_regularised(m: Matrix6<f64>) -> Option<Cholesky<f64, U6>> {
-    if let Some(c) = m.cholesky() {
-        return Some(c);
+fn cholesky6_regularised(m: Matrix6<f64>) -> Option<Matrix6<f64>> {
+    if let Some(l) = cholesky(&m) {
+        return Some(l);
     }
     let top = (0..6).map(|k| m[(k, k)]).fold(0.0f64, f64::max);
     if !(top > 0.0 && top.is_finite()) {
@@ -720,8 +730,8 @@ fn cholesky6_regularised(m: Matrix6<f64>) -> Option<Cholesky<f64, U6>> {
         for k in 0..6 {
             shifted[(k, k)] += shift;
         }
-        if let Some(c) = shifted.cholesky() {
-            return Some(c);
+        if let Some(l) = cholesky(&shifted) {
+            return Some(l);
         }
         shift *= 10.0;
     }

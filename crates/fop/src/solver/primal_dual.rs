@@ -570,7 +570,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
                 let i = c * W + l;
                 let Some(cone) = self.cones.get(i) else {
                     for row in ch.lp.iter_mut() {
-                        row.on.0[l] = false;
+                        row.on.set(l, false);
                     }
                     continue;
                 };
@@ -587,7 +587,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
                 h[LP_UPPER] = b.max;
                 h[LP_LOWER] = -b.min;
                 for r in 0..3 {
-                    ch.lp[r].on.0[l] = on[r];
+                    ch.lp[r].on.set(l, on[r]);
                     ch.lp[r].h.0[l] = if on[r] { h[r] } else { 0.0 };
                 }
             }
@@ -760,7 +760,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
                     let redo = well.and(good).not().and(ch.act);
                     if redo.any(n) {
                         for l in 0..n {
-                            if !redo.0[l] {
+                            if !redo.lane(l) {
                                 continue;
                             }
                             let mut rows = RowStack::<QR_COLS>::new();
@@ -1290,7 +1290,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
                 dz: lane(&obj.dz, l),
             },
             lp: ch.lp.map(|r| RowView {
-                on: r.on.0[l],
+                on: r.on.lane(l),
                 w: r.w.0[l],
                 p: r.p.0[l],
                 dz: r.dz.0[l],
@@ -1303,7 +1303,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
     #[inline(always)]
     pub(super) fn pd_bound_duals(&self, i: usize) -> (f64, f64) {
         let (ch, l) = (&self.pd[i / W], i % W);
-        let z = |r: &LaneRow| if r.on.0[l] { r.z.0[l] } else { 0.0 };
+        let z = |r: &LaneRow| if r.on.lane(l) { r.z.0[l] } else { 0.0 };
         (z(&ch.lp[LP_UPPER]), z(&ch.lp[LP_LOWER]))
     }
 }
