@@ -39,15 +39,31 @@ impl Method {
     }
 }
 
+/// Smallest accepted [`Settings::rel_tol`].
+pub const MIN_REL_TOL: f64 = 1e-10;
+/// Largest accepted [`Settings::rel_tol`]: a gap of half the bound.
+pub const MAX_REL_TOL: f64 = 0.5;
+/// Largest accepted [`Settings::abs_tol`], in objective units (N, or N² for `sum_squares`).
+///
+/// The absolute tolerance exists for optima near zero, where a relative gap never closes; a
+/// grasp needs it at the scale of the force noise, far below a millinewton. A larger value
+/// would let a solve report `optimal` with a gap nobody meant: at `abs_tol = 1e300` every solve
+/// stops at its first certified point (14.5 N reported where the optimum is 4.9 N). For a
+/// coarse answer, raise `rel_tol` instead, whose gap scales with the answer.
+pub const MAX_ABS_TOL: f64 = 1e-3;
+
 /// Tolerances, limits and early-exit targets of a solve.
 ///
 /// A solve stops, certified, as soon as `value − lower_bound ≤ abs_tol` or
-/// `value − lower_bound ≤ rel_tol · lower_bound`.
+/// `value − lower_bound ≤ rel_tol · lower_bound`. Both tolerances are bounded
+/// ([`MIN_REL_TOL`] ≤ `rel_tol` ≤ [`MAX_REL_TOL`], 0 < `abs_tol` ≤ [`MAX_ABS_TOL`]), so an
+/// `optimal` answer's gap is always at most `max(MAX_ABS_TOL, MAX_REL_TOL · lower_bound)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Settings {
     /// Relative gap tolerance; default 1e-3. Anything in [1e-10, 0.5] is accepted.
     pub rel_tol: f64,
     /// Absolute gap tolerance in objective units (N, or N² for `sum_squares`); default 1e-9.
+    /// Anything in (0, [`MAX_ABS_TOL`]] = (0, 1e-3] is accepted.
     pub abs_tol: f64,
     /// Iterations allowed per solve (Newton steps of both barrier phases and primal–dual
     /// iterations together); default 200.
@@ -91,11 +107,11 @@ impl Settings {
     /// Rejects settings no solve could honour.
     pub fn validate(&self) -> Result<(), SetupError> {
         let bad = |reason| Err(SetupError::global(Field::Setting, reason));
-        if !(self.rel_tol.is_finite() && (1e-10..=0.5).contains(&self.rel_tol)) {
+        if !(MIN_REL_TOL..=MAX_REL_TOL).contains(&self.rel_tol) {
             return bad("rel_tol must lie in [1e-10, 0.5]");
         }
-        if !(self.abs_tol.is_finite() && self.abs_tol > 0.0) {
-            return bad("abs_tol must be positive and finite");
+        if !(self.abs_tol > 0.0 && self.abs_tol <= MAX_ABS_TOL) {
+            return bad("abs_tol must lie in (0, 1e-3]");
         }
         if self.max_newton_steps == 0 {
             return bad("max_newton_steps must be at least 1");
@@ -107,5 +123,36 @@ impl Settings {
             return bad("lower_target must not be NaN");
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with(rel_tol: f64, abs_tol: f64) -> Result<(), SetupError> {
+        Settings {
+            rel_tol,
+            abs_tol,
+            ..Settings::default()
+        }
+        .validate()
+    }
+
+    #[test]
+    fn tolerances_are_bounded_on_both_sides() {
+        assert!(with(1e-3, 1e-9).is_ok());
+        assert!(with(MIN_REL_TOL, MAX_ABS_TOL).is_ok());
+        assert!(with(MAX_REL_TOL, f64::MIN_POSITIVE).is_ok());
+        for rel in [0.0, 1e-12, 0.9, 1.0, 1e308, f64::NAN, f64::INFINITY, -1e-3] {
+            let e = with(rel, 1e-9).unwrap_err();
+            assert_eq!(e.field, Field::Setting);
+            assert!(e.reason.contains("rel_tol") && e.reason.contains("0.5"), "{e}");
+        }
+        // Issue 19: abs_tol = 1e300 made every solve `optimal` at its first certified point.
+        for abs in [0.0, -1e-9, 2e-3, 1.0, 1e300, 1e308, f64::NAN, f64::INFINITY] {
+            let e = with(1e-3, abs).unwrap_err();
+            assert!(e.reason.contains("abs_tol") && e.reason.contains("1e-3"), "{e}");
+        }
     }
 }
