@@ -14,7 +14,7 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use fopd::log::{LogRequest, LogResponse, TOPIC_REQUEST, TOPIC_RESPONSE, read_log};
+use fop_log::{LogRequest, LogResponse, TOPIC_REQUEST, TOPIC_RESPONSE, read_log};
 
 #[derive(Default)]
 struct Session {
@@ -65,7 +65,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             continue;
         };
         // Exactly the solves that `fop replay --export` writes.
-        if fopd::export::as_solve(q, Some(r)).is_none() {
+        if fop_log::export::as_solve(q, Some(r)).is_none() {
             continue;
         }
         let s = sessions.entry(r.session).or_default();
@@ -73,7 +73,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         *s.statuses.entry(r.status.clone()).or_default() += 1;
         s.steps.push(r.newton_steps);
         s.solve_us.push(r.solve_ns as f64 / 1e3);
-        let forces = fopd::export::held_forces(r);
+        let forces = fop_log::export::held_forces(r);
         s.peak.resize(s.peak.len().max(forces.len()), 0.0);
         for (i, f) in forces.iter().enumerate() {
             s.peak[i] = s.peak[i].max((f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt());

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The ROS 2 bag, CSV and JSON Lines exports of `fop replay --export`, read back by the Python
 # ROS 2 readers: creates a venv with rosbags, mcap and mcap-ros2-support, then runs the
-# fop-cli test `cli_export` (a real daemon and clients write a log, the real fop binary
-# exports it) with FOP_CHECK_PYTHON pointing at that venv, so the test also runs
+# fop-log test `export` (a real daemon and clients write a log, the replay exports it as
+# `fop replay --export` does) with FOP_CHECK_PYTHON pointing at that venv, so the test also runs
 # scripts/check_export.py (both readers must give the logged values). Exits non-zero on any
 # failure.
 set -euo pipefail
@@ -20,5 +20,5 @@ fi
 
 echo "== fop replay --export, checked by rosbags and mcap-ros2-support"
 cd "$ROOT"
-FOP_CHECK_PYTHON="$VENV/bin/python" cargo test --release -p fop-cli --test cli_export -- --nocapture
+FOP_CHECK_PYTHON="$VENV/bin/python" cargo test --release -p fop-log --test export -- --nocapture
 echo "export test passed"

@@ -1,6 +1,7 @@
 //! `fop replay LOG.mcap…`: re-solve every request of an fopd MCAP log with the current
 //! library and report differences, Newton steps and solve times. The logic lives in
-//! `fopd::replay`; this module only parses arguments and prints.
+//! `fop_log::replay` (which checks every request with the daemon's own validation); this
+//! module only parses arguments and prints.
 //!
 //! Every file is checked (lengths, chunk CRCs, LZ4 checksums, data and summary section
 //! CRCs) and reported as complete, in progress, cut off (with the last good record's time) or
@@ -8,10 +9,14 @@
 //!
 //! `--export FORMAT OUT` also writes what the log holds, one entry per logged solve:
 //! `csv` or `jsonl` (a table of time, session, status, value, lower bound, steps, solve time,
-//! wrench and per-contact forces; see `fopd::export::table`) or `ros2` (a ROS 2 MCAP bag with
-//! `geometry_msgs/msg/WrenchStamped`, `visualization_msgs/msg/MarkerArray` and `/tf`; see
-//! `fopd::export::ros2`). The export holds the logged values; the exit code is the replay's.
-//! A failed export exits 2.
+//! wrench and per-contact forces; see `fop_log::export::table`) or `ros2` (a ROS 2 MCAP bag
+//! with `geometry_msgs/msg/WrenchStamped`, `visualization_msgs/msg/MarkerArray` and `/tf`;
+//! see `fop_log::export::ros2`). The export holds the logged values; the exit code is the
+//! replay's. OUT is written to a temporary file beside it and renamed over it only when the
+//! export is complete; an OUT that is one of the logs, or any existing fopd log, is refused
+//! (exit 2) unless `--force` is given (`fop replay --export csv a.mcap b.mcap`, as a shell
+//! expands `*.mcap`, would otherwise turn the log `a.mcap` into CSV). A failed export exits 2
+//! and leaves OUT as it was.
 //!
 //! Exit codes, the first that applies:
 //! - 2: a file could not be read at all, or holds no fopd request, or the command line is bad;
@@ -23,8 +28,10 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use fopd::export::{ExportFormat, Exporter};
-use fopd::replay::{ReplayOptions, format_report, replay_files_with};
+use fop_log::export::{ExportFormat, Exporter};
+use fop_log::replay::{ReplayOptions, ReplayReport, format_report, replay_files_with};
+
+use crate::common::non_negative_f64;
 
 /// Arguments of `fop replay`.
 #[derive(clap::Args, Debug)]
@@ -32,8 +39,8 @@ pub struct Args {
     /// MCAP files written by fopd (rotated files of one run: oldest first).
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
-    /// Allowed relative difference of the objective value.
-    #[arg(long, default_value_t = ReplayOptions::default().rel_tol)]
+    /// Allowed relative difference of the objective value (finite, >= 0).
+    #[arg(long, default_value_t = ReplayOptions::default().rel_tol, value_parser = non_negative_f64)]
     pub rel_tol: f64,
     /// Print the report as JSON.
     #[arg(long)]
@@ -41,6 +48,9 @@ pub struct Args {
     /// Also write the logged solves to OUT as FORMAT: csv, jsonl or ros2 (a ROS 2 MCAP bag).
     #[arg(long, num_args = 2, value_names = ["FORMAT", "OUT"])]
     pub export: Option<Vec<String>>,
+    /// Let --export replace OUT even if it is one of the logs or another fopd log.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs `fop replay`.
@@ -56,7 +66,7 @@ pub fn run(args: Args) -> ExitCode {
                 eprintln!("fop replay: unknown export format {format:?} (csv, jsonl or ros2)");
                 return ExitCode::from(2);
             };
-            match Exporter::create(f, &PathBuf::from(out)) {
+            match Exporter::create(f, &PathBuf::from(out), &args.files, args.force) {
                 Ok(x) => Some(x),
                 Err(e) => {
                     eprintln!("fop replay: {e}");
@@ -106,7 +116,7 @@ pub fn run(args: Args) -> ExitCode {
 }
 
 /// The exit code of a replay that could read its files (see the module docs).
-fn exit_code(r: &fopd::replay::ReplayReport) -> u8 {
+fn exit_code(r: &ReplayReport) -> u8 {
     if r.corrupt {
         4
     } else if r.mismatches > 0 {

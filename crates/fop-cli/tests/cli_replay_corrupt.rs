@@ -1,17 +1,15 @@
-//! Issue 13 failures 4 and 5: `fop replay` on damaged logs. A real log (the fopd daemon
-//! serving a real iceoryx2 client in this process, its MCAP writer on a real file) is
-//! damaged 500 times, seeded: one-bit flips anywhere, truncations anywhere, and both. Each
-//! damaged copy goes through the real `fop` binary. No run may end by a signal (a panic
+//! Issue 13 failures 4 and 5: `fop replay` on damaged logs. A real log (written by the log
+//! format's own writer, the one fopd uses, from real solves; see `common::log`) is damaged
+//! 500 times, seeded: one-bit flips anywhere, truncations anywhere, and both. Each damaged
+//! copy goes through the real `fop` binary. No run may end by a signal (a panic
 //! abort or a failed allocation), no damaged file may pass as complete, a flip must be found
 //! as corruption and a pure truncation as a cut.
 
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 
 use common::code;
-use fopd::{Client, ClientOptions, Config, Daemon, ServerMode, WaitMode};
 
 /// A small deterministic generator (xorshift64*), so the damage is the same every run.
 struct Rng(u64);
@@ -29,52 +27,13 @@ impl Rng {
     }
 }
 
-/// Writes a real log: a daemon in this process, a client registering the demo grasp and
-/// streaming 400 solves with poses (so the Foxglove topics are in it too).
+/// Writes a real log with the log format's own writer (see `common::log`): the demo hand
+/// and 400 solves with poses (so the Foxglove topics are in it too), in several chunks.
 fn real_log(dir: &Path) -> PathBuf {
-    let nonce = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap()
-        .subsec_nanos();
-    let service = format!("fop-cli-test/corrupt-{}-{nonce}", std::process::id());
-    let mut d = Daemon::new(Config {
-        service: service.clone(),
-        mode: ServerMode::Event,
-        log_dir: Some(dir.to_path_buf()),
-        flush_ms: 5,
-        ..Config::default()
-    })
-    .unwrap();
-    let stop = d.stop_handle();
-    let (tx, rx) = std::sync::mpsc::channel();
-    d.notify_ready(tx);
-    let server = std::thread::spawn(move || d.run());
-    rx.recv_timeout(Duration::from_secs(20)).unwrap().unwrap();
-    let mut opts = ClientOptions::new(&service);
-    opts.wait = WaitMode::Event;
-    opts.timeout = Duration::from_secs(2);
-    let mut c = Client::connect(opts).unwrap();
-    c.register_with_object(
-        &fopd::demo::demo_grasp(),
-        &fop::Settings::default(),
-        fopd::demo::DEMO_OBJECT_SIZE,
-    )
-    .unwrap();
-    for k in 0..400 {
-        let t = k as f64 * 1e-3;
-        c.solve_at(fopd::demo::wrench_at(t), fopd::demo::pose_at(t))
-            .unwrap();
-        if k % 50 == 0 {
-            // Several chunks: the writer flushes every 5 ms.
-            std::thread::sleep(Duration::from_millis(8));
-        }
-    }
-    c.unregister().unwrap();
-    stop.stop();
-    let log = server.join().unwrap().unwrap().log.unwrap();
-    assert_eq!(log.dropped, 0);
-    assert_eq!(log.files.len(), 1);
-    log.files[0].clone()
+    std::fs::create_dir_all(dir).unwrap();
+    let path = dir.join("demo.mcap");
+    common::log::write_log(&path, 400);
+    path
 }
 
 fn replay(path: &Path) -> (i32, serde_json::Value, String) {

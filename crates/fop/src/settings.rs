@@ -147,12 +147,18 @@ mod tests {
         for rel in [0.0, 1e-12, 0.9, 1.0, 1e308, f64::NAN, f64::INFINITY, -1e-3] {
             let e = with(rel, 1e-9).unwrap_err();
             assert_eq!(e.field, Field::Setting);
-            assert!(e.reason.contains("rel_tol") && e.reason.contains("0.5"), "{e}");
+            assert!(
+                e.reason.contains("rel_tol") && e.reason.contains("0.5"),
+                "{e}"
+            );
         }
         // Issue 19: abs_tol = 1e300 made every solve `optimal` at its first certified point.
         for abs in [0.0, -1e-9, 2e-3, 1.0, 1e300, 1e308, f64::NAN, f64::INFINITY] {
             let e = with(1e-3, abs).unwrap_err();
-            assert!(e.reason.contains("abs_tol") && e.reason.contains("1e-3"), "{e}");
+            assert!(
+                e.reason.contains("abs_tol") && e.reason.contains("1e-3"),
+                "{e}"
+            );
         }
     }
 }

@@ -61,6 +61,8 @@ pub struct ClientOptions {
     pub register_timeout: Duration,
     /// How long [`Client::connect`] waits for the daemon's service to appear.
     pub connect_timeout: Duration,
+    /// The daemon's iceoryx2 root directory (its `ipc_root`; `None`: iceoryx2's default).
+    pub ipc_root: Option<std::path::PathBuf>,
 }
 
 impl ClientOptions {
@@ -72,6 +74,7 @@ impl ClientOptions {
             timeout: Duration::from_millis(100),
             register_timeout: Duration::from_secs(2),
             connect_timeout: Duration::from_secs(5),
+            ipc_root: None,
         }
     }
 }
@@ -188,11 +191,19 @@ pub struct Client {
 }
 
 impl Client {
-    /// Opens the daemon's service, waiting up to `connect_timeout` for it to appear.
+    /// Opens the daemon's service, waiting up to `connect_timeout` for it to appear. A
+    /// permission problem (the daemon runs as another user) is reported as such, naming the
+    /// uid that owns the daemon's iceoryx2 directories (see [`crate::access`]).
     pub fn connect(opts: ClientOptions) -> Result<Client, ClientError> {
+        let ipc_cfg =
+            crate::access::ipc_config(opts.ipc_root.as_deref()).map_err(ClientError::Ipc)?;
+        let explain = |what: &str, e: &dyn core::fmt::Debug| {
+            ClientError::Ipc(crate::access::explain(&ipc_cfg, what, &format!("{e:?}")))
+        };
         let node = NodeBuilder::new()
+            .config(&ipc_cfg)
             .create::<ipc::Service>()
-            .map_err(ipc("create node"))?;
+            .map_err(|e| explain("create node", &e))?;
         let rpc_name: ServiceName = config::rpc_service_name(&opts.service)
             .as_str()
             .try_into()
@@ -207,6 +218,9 @@ impl Client {
                 Ok(s) => break s,
                 Err(e) => {
                     if Instant::now() >= deadline {
+                        if crate::access::foreign_owner(&ipc_cfg).is_some() {
+                            return Err(explain(&format!("open {rpc_name}"), &e));
+                        }
                         return Err(ClientError::NoService(format!("{rpc_name} ({e:?})")));
                     }
                     std::thread::sleep(Duration::from_millis(10));
@@ -216,7 +230,7 @@ impl Client {
         let rpc = service
             .client_builder()
             .create()
-            .map_err(ipc("create client port"))?;
+            .map_err(|e| explain("create client port", &e))?;
         let wake_name: ServiceName = config::wake_service_name(&opts.service)
             .as_str()
             .try_into()

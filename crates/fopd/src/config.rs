@@ -2,6 +2,12 @@
 //!
 //! Every field has a default so `fopd` runs with no configuration at all; a TOML file may
 //! set any subset (unknown keys are rejected so typos are not silently ignored).
+//!
+//! [`Config::validate`] checks every key, however it was set (default, TOML or flag), before
+//! the daemon starts: the solver defaults with the library's own `fop::Settings::validate`
+//! (so a default every register would inherit cannot be one the solver rejects), everything
+//! else against an explicit range. A bad value stops the daemon with a message naming the
+//! key, its flag and the range.
 
 use std::path::{Path, PathBuf};
 
@@ -13,6 +19,20 @@ use crate::msg::MAX_CONTACTS;
 pub const DEFAULT_NEWTON_STEP_CAP: u32 = 200;
 /// Largest accepted [`Config::newton_step_cap`].
 pub const MAX_NEWTON_STEP_CAP: u32 = 10_000;
+/// Largest accepted [`Config::queue_capacity`]: each entry holds a request and a response
+/// (about 5.6 KiB), so this is about 360 MiB of queue.
+pub const MAX_QUEUE_CAPACITY: usize = 65_536;
+/// Largest accepted [`Config::flush_ms`] and retry period: a minute.
+pub const MAX_FLUSH_MS: u64 = 60_000;
+/// Largest accepted [`Config::max_file_bytes`]: 64 GiB.
+pub const MAX_FILE_BYTES: u64 = 64 << 30;
+/// Longest accepted path (`log_dir`, `ipc_root`, `foxglove_token_file`), in bytes.
+pub const MAX_PATH_BYTES: usize = 4096;
+/// Longest iceoryx2 root path, in bytes (iceoryx2's path capacity, with room for its own
+/// file names below it).
+pub const MAX_IPC_ROOT_BYTES: usize = 128;
+/// Default of [`Config::log_mode`]: the owner reads and writes, the group reads.
+pub const DEFAULT_LOG_MODE: u32 = 0o640;
 
 /// How the server thread waits for requests.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -83,8 +103,27 @@ pub struct Config {
     /// (0 picks a free port); off if `None`. Fed by the MCAP writer thread, so it needs
     /// logging on (see `fopd::live`).
     pub foxglove_ws: Option<u16>,
-    /// Address the live Foxglove server binds to: loopback unless you mean otherwise.
+    /// Address the live Foxglove server binds to: loopback unless you mean otherwise (the
+    /// daemon warns on stderr when it is not loopback).
     pub foxglove_host: String,
+    /// Most viewers connected to the live view at once (1..=64); one more gets HTTP 503.
+    pub foxglove_max_viewers: usize,
+    /// A file holding the access token viewers must present (`ws://HOST:PORT/?token=…`):
+    /// 16 to 256 characters of `A-Z a-z 0-9 . _ ~ -`, the file readable by its owner only.
+    /// Without it, anyone who can connect to the port may view.
+    pub foxglove_token_file: Option<PathBuf>,
+    /// Time a viewer connection has to complete its handshake, in ms (100..=60000).
+    pub foxglove_handshake_ms: u64,
+    /// A viewer that answers no ping for this long is dropped, in ms (1000..=3600000).
+    pub foxglove_idle_ms: u64,
+    /// Mode of new log files (an octal number, e.g. `0o640` in TOML, `640` as a flag): the
+    /// owner must read and write them, nobody may execute them. A log directory fopd creates
+    /// gets the matching directory mode (0750 for 0640).
+    pub log_mode: u32,
+    /// The iceoryx2 root directory (default: iceoryx2's own, `/tmp/iceoryx2/`); clients must
+    /// use the same. fopd refuses one owned by another non-root user or writable by group or
+    /// others (see `fopd::access`).
+    pub ipc_root: Option<PathBuf>,
 }
 
 impl Default for Config {
@@ -107,6 +146,12 @@ impl Default for Config {
             writer_cpu: None,
             foxglove_ws: None,
             foxglove_host: "127.0.0.1".to_string(),
+            foxglove_max_viewers: 4,
+            foxglove_token_file: None,
+            foxglove_handshake_ms: 5000,
+            foxglove_idle_ms: 30_000,
+            log_mode: DEFAULT_LOG_MODE,
+            ipc_root: None,
         }
     }
 }
@@ -131,7 +176,7 @@ pub enum ConfigError {
         message: String,
     },
     /// A value is out of range.
-    #[error("config key `{key}`: {reason}")]
+    #[error("config key `{key}` (--{}): {reason}", key.replace('_', "-"))]
     Value {
         /// Key.
         key: &'static str,
@@ -155,57 +200,201 @@ impl Config {
         Ok(cfg)
     }
 
-    /// Checks ranges.
+    /// Checks every key (see the module docs).
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let bad = |key, reason: &str| {
-            Err(ConfigError::Value {
-                key,
-                reason: reason.to_string(),
-            })
-        };
+        let bad = |key, reason: String| Err(ConfigError::Value { key, reason });
         if self.service.is_empty() || self.service.len() > 200 {
-            return bad("service", "must be 1..200 characters");
+            return bad("service", "must be 1..=200 characters".into());
         }
         if self.max_clients == 0 || self.max_clients > 1024 {
-            return bad("max_clients", "must be in 1..=1024");
-        }
-        if self.max_contacts == 0 || self.max_contacts > MAX_CONTACTS {
-            return bad("max_contacts", "must be in 1..=32 (the wire capacity)");
-        }
-        if !(self.rel_tol.is_finite() && self.rel_tol > 0.0) {
-            return bad("rel_tol", "must be positive and finite");
-        }
-        if !(self.abs_tol.is_finite() && self.abs_tol >= 0.0) {
-            return bad("abs_tol", "must be non-negative and finite");
-        }
-        if self.newton_step_cap == 0 || self.newton_step_cap > MAX_NEWTON_STEP_CAP {
-            return bad("newton_step_cap", "must be in 1..=10000");
-        }
-        if self.max_newton_steps == 0 || self.max_newton_steps > self.newton_step_cap {
             return bad(
-                "max_newton_steps",
-                "must be positive and at most newton_step_cap",
+                "max_clients",
+                format!("must be in 1..=1024, got {}", self.max_clients),
             );
         }
-        if self.queue_capacity < 16 {
-            return bad("queue_capacity", "must be at least 16");
+        if self.max_contacts == 0 || self.max_contacts > MAX_CONTACTS {
+            return bad(
+                "max_contacts",
+                format!(
+                    "must be in 1..=32 (the wire capacity), got {}",
+                    self.max_contacts
+                ),
+            );
         }
-        if self.flush_ms == 0 {
-            return bad("flush_ms", "must be positive");
+        // The defaults every register that sends 0 inherits: the library's own check.
+        let defaults = fop::Settings {
+            rel_tol: self.rel_tol,
+            abs_tol: self.abs_tol,
+            max_newton_steps: self.max_newton_steps,
+            ..fop::Settings::default()
+        };
+        if let Err(e) = defaults.validate() {
+            let key = ["rel_tol", "abs_tol", "max_newton_steps"]
+                .into_iter()
+                .find(|k| e.reason.starts_with(k))
+                .unwrap_or("rel_tol");
+            return bad(key, format!("{} (the library's range)", e.reason));
         }
-        if self.max_file_bytes < 16 * 1024 {
-            return bad("max_file_bytes", "must be at least 16384");
+        if self.newton_step_cap == 0 || self.newton_step_cap > MAX_NEWTON_STEP_CAP {
+            return bad(
+                "newton_step_cap",
+                format!("must be in 1..=10000, got {}", self.newton_step_cap),
+            );
+        }
+        if self.max_newton_steps > self.newton_step_cap {
+            return bad(
+                "max_newton_steps",
+                format!(
+                    "must be in 1..=newton_step_cap ({}), got {}",
+                    self.newton_step_cap, self.max_newton_steps
+                ),
+            );
+        }
+        if !(16..=MAX_QUEUE_CAPACITY).contains(&self.queue_capacity) {
+            return bad(
+                "queue_capacity",
+                format!(
+                    "must be in 16..={MAX_QUEUE_CAPACITY} (about 5.6 KiB per entry), got {}",
+                    self.queue_capacity
+                ),
+            );
+        }
+        if !(1..=MAX_FLUSH_MS).contains(&self.flush_ms) {
+            return bad(
+                "flush_ms",
+                format!("must be in 1..={MAX_FLUSH_MS}, got {}", self.flush_ms),
+            );
+        }
+        if !(16 * 1024..=MAX_FILE_BYTES).contains(&self.max_file_bytes) {
+            return bad(
+                "max_file_bytes",
+                format!(
+                    "must be in 16384..={MAX_FILE_BYTES}, got {}",
+                    self.max_file_bytes
+                ),
+            );
+        }
+        if self.scene_period_ms > MAX_FLUSH_MS {
+            return bad(
+                "scene_period_ms",
+                format!(
+                    "must be in 0..={MAX_FLUSH_MS}, got {}",
+                    self.scene_period_ms
+                ),
+            );
+        }
+        let cpus = configured_cpus();
+        for (key, cpu) in [
+            ("server_cpu", self.server_cpu),
+            ("writer_cpu", self.writer_cpu),
+        ] {
+            if let Some(c) = cpu
+                && c >= cpus
+            {
+                return bad(
+                    key,
+                    format!(
+                        "CPU {c} does not exist (this machine has CPUs 0..={})",
+                        cpus - 1
+                    ),
+                );
+            }
+        }
+        if let Some(dir) = &self.log_dir {
+            check_path("log_dir", dir, MAX_PATH_BYTES).map_err(|reason| ConfigError::Value {
+                key: "log_dir",
+                reason: format!("{reason} (to turn logging off, leave it out or use --no-log)"),
+            })?;
+        }
+        if self.log_mode & 0o600 != 0o600 || self.log_mode & !0o666 != 0 {
+            return bad(
+                "log_mode",
+                format!(
+                    "must include owner read and write (0o600) and no bits beyond 0o666, got {:#o}",
+                    self.log_mode
+                ),
+            );
+        }
+        if let Some(root) = &self.ipc_root {
+            check_path("ipc_root", root, MAX_IPC_ROOT_BYTES).map_err(|reason| {
+                ConfigError::Value {
+                    key: "ipc_root",
+                    reason,
+                }
+            })?;
+            if !root.is_absolute() {
+                return bad(
+                    "ipc_root",
+                    format!("must be an absolute path, got {}", root.display()),
+                );
+            }
         }
         if self.foxglove_ws.is_some() && self.log_dir.is_none() {
             return bad(
                 "foxglove_ws",
-                "needs logging on (the MCAP writer thread feeds the live view); set log_dir",
+                "needs logging on (the MCAP writer thread feeds the live view); set log_dir".into(),
             );
         }
-        if self.foxglove_host.is_empty() {
-            return bad("foxglove_host", "must not be empty");
+        if self.foxglove_host.is_empty() || self.foxglove_host.len() > 255 {
+            return bad("foxglove_host", "must be 1..=255 characters".into());
+        }
+        if !(1..=64).contains(&self.foxglove_max_viewers) {
+            return bad(
+                "foxglove_max_viewers",
+                format!("must be in 1..=64, got {}", self.foxglove_max_viewers),
+            );
+        }
+        if !(100..=60_000).contains(&self.foxglove_handshake_ms) {
+            return bad(
+                "foxglove_handshake_ms",
+                format!("must be in 100..=60000, got {}", self.foxglove_handshake_ms),
+            );
+        }
+        if !(1000..=3_600_000).contains(&self.foxglove_idle_ms) {
+            return bad(
+                "foxglove_idle_ms",
+                format!("must be in 1000..=3600000, got {}", self.foxglove_idle_ms),
+            );
+        }
+        if let Some(f) = &self.foxglove_token_file {
+            check_path("foxglove_token_file", f, MAX_PATH_BYTES).map_err(|reason| {
+                ConfigError::Value {
+                    key: "foxglove_token_file",
+                    reason,
+                }
+            })?;
         }
         Ok(())
+    }
+
+    /// The limits requests are checked against (`fop_log::check`).
+    pub fn limits(&self) -> fop_log::check::Limits {
+        fop_log::check::Limits {
+            max_contacts: self.max_contacts,
+            newton_step_cap: self.newton_step_cap,
+            rel_tol: self.rel_tol,
+            abs_tol: self.abs_tol,
+            max_newton_steps: self.max_newton_steps,
+        }
+    }
+
+    /// The live view's options (reads and checks the token file), if `foxglove_ws` is on.
+    pub fn live_options(&self) -> Result<Option<crate::live::LiveOptions>, ConfigError> {
+        let Some(port) = self.foxglove_ws else {
+            return Ok(None);
+        };
+        let token = match &self.foxglove_token_file {
+            Some(path) => Some(read_token(path)?),
+            None => None,
+        };
+        Ok(Some(crate::live::LiveOptions {
+            host: self.foxglove_host.clone(),
+            port,
+            max_viewers: self.foxglove_max_viewers,
+            token,
+            handshake_timeout: std::time::Duration::from_millis(self.foxglove_handshake_ms),
+            idle_timeout: std::time::Duration::from_millis(self.foxglove_idle_ms),
+        }))
     }
 
     /// Name of the request-response service.
@@ -229,31 +418,60 @@ pub fn client_event_name(prefix: &str, client_id: u128) -> String {
     format!("{prefix}/client/{client_id:032x}")
 }
 
-/// The solver settings for a register request, filling zero fields with the daemon defaults.
-pub fn effective_settings(req: &crate::msg::Request, cfg: &Config) -> fop::Settings {
-    let d = fop::Settings::default();
-    fop::Settings {
-        rel_tol: if req.rel_tol == 0.0 {
-            cfg.rel_tol
-        } else {
-            req.rel_tol
-        },
-        abs_tol: if req.abs_tol == 0.0 {
-            cfg.abs_tol
-        } else {
-            req.abs_tol
-        },
-        max_newton_steps: if req.max_newton_steps == 0 {
-            cfg.max_newton_steps
-        } else {
-            req.max_newton_steps
-        },
-        warm_start: req.warm_start == 1,
-        warm_start_max_steps: d.warm_start_max_steps,
-        method: d.method,
-        upper_target: (!req.upper_target.is_nan()).then_some(req.upper_target),
-        lower_target: (!req.lower_target.is_nan()).then_some(req.lower_target),
+/// A path key: not empty, no NUL byte, at most `max` bytes.
+fn check_path(key: &str, p: &Path, max: usize) -> Result<(), String> {
+    use std::os::unix::ffi::OsStrExt;
+    let b = p.as_os_str().as_bytes();
+    if b.is_empty() {
+        return Err(format!("{key}: must not be empty"));
     }
+    if b.contains(&0) {
+        return Err(format!("{key}: must not contain a NUL byte"));
+    }
+    if b.len() > max {
+        return Err(format!(
+            "{key}: must be at most {max} bytes, got {}",
+            b.len()
+        ));
+    }
+    Ok(())
+}
+
+/// The CPUs the system has (configured, online or not).
+pub fn configured_cpus() -> usize {
+    // SAFETY: sysconf has no preconditions.
+    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_CONF) };
+    let set_size = 8 * std::mem::size_of::<libc::cpu_set_t>();
+    usize::try_from(n).map_or(1, |n| n.clamp(1, set_size))
+}
+
+/// Reads the live view's access token: the file must be readable by its owner only and hold
+/// 16..=256 characters of `A-Z a-z 0-9 . _ ~ -` (surrounding white space is ignored).
+pub fn read_token(path: &Path) -> Result<String, ConfigError> {
+    use std::os::unix::fs::PermissionsExt;
+    let bad = |reason: String| ConfigError::Value {
+        key: "foxglove_token_file",
+        reason: format!("{}: {reason}", path.display()),
+    };
+    let meta = std::fs::metadata(path).map_err(|e| bad(e.to_string()))?;
+    if meta.permissions().mode() & 0o077 != 0 {
+        return Err(bad(format!(
+            "is accessible to group or others (mode {:#o}); chmod 600 it",
+            meta.permissions().mode() & 0o777
+        )));
+    }
+    if meta.len() > 4096 {
+        return Err(bad("is longer than 4096 bytes".into()));
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+    let token = text.trim();
+    let ok_char = |c: char| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '~' | '-');
+    if !(16..=256).contains(&token.len()) || !token.chars().all(ok_char) {
+        return Err(bad(
+            "must hold one token of 16 to 256 characters of A-Z a-z 0-9 . _ ~ -".into(),
+        ));
+    }
+    Ok(token.to_string())
 }
 
 /// Pins the calling thread to `cpu` (Linux `sched_setaffinity`).
@@ -301,6 +519,8 @@ mod tests {
             server_cpu: Some(0),
             writer_cpu: Some(0),
             foxglove_ws: Some(8765),
+            foxglove_token_file: Some("/x".into()),
+            ipc_root: Some("/x".into()),
             ..Config::default()
         })
         .unwrap();
@@ -327,6 +547,132 @@ mod tests {
             ..Config::default()
         };
         assert!(c.validate().is_err());
+    }
+
+    fn rejected(c: Config) -> String {
+        c.validate().unwrap_err().to_string()
+    }
+
+    /// Issue 19 failure 3: the daemon started with defaults every register then failed on.
+    #[test]
+    fn solver_defaults_pass_the_librarys_own_check() {
+        for rel_tol in [0.9, 1.0, 1e-12, 1e308, 0.0, f64::NAN] {
+            let e = rejected(Config {
+                rel_tol,
+                ..Config::default()
+            });
+            assert!(e.contains("`rel_tol`") && e.contains("[1e-10, 0.5]"), "{e}");
+        }
+        for abs_tol in [0.0, 1e308, -1.0, f64::INFINITY] {
+            let e = rejected(Config {
+                abs_tol,
+                ..Config::default()
+            });
+            assert!(
+                e.contains("`abs_tol` (--abs-tol)") && e.contains("1e-3"),
+                "{e}"
+            );
+        }
+        let e = rejected(Config {
+            max_newton_steps: 0,
+            ..Config::default()
+        });
+        assert!(e.contains("max_newton_steps"), "{e}");
+        // The same values from TOML.
+        let c: Config = toml::from_str("rel_tol = 0.9").unwrap();
+        assert!(c.validate().is_err());
+    }
+
+    /// Issue 19 failure 4: sizes without a bound.
+    #[test]
+    fn sizes_and_periods_are_bounded() {
+        for q in [100_000, 100_000_000, usize::MAX, 15] {
+            let e = rejected(Config {
+                queue_capacity: q,
+                ..Config::default()
+            });
+            assert!(
+                e.contains("queue_capacity") && e.contains("16..=65536"),
+                "{e}"
+            );
+        }
+        for f in [0, u64::MAX, MAX_FLUSH_MS + 1] {
+            let e = rejected(Config {
+                flush_ms: f,
+                ..Config::default()
+            });
+            assert!(e.contains("flush_ms") && e.contains("1..=60000"), "{e}");
+        }
+        let e = rejected(Config {
+            max_file_bytes: u64::MAX,
+            ..Config::default()
+        });
+        assert!(e.contains("max_file_bytes"), "{e}");
+        let e = rejected(Config {
+            scene_period_ms: u64::MAX,
+            ..Config::default()
+        });
+        assert!(e.contains("scene_period_ms"), "{e}");
+        for v in [0, 65, usize::MAX] {
+            let e = rejected(Config {
+                foxglove_max_viewers: v,
+                ..Config::default()
+            });
+            assert!(e.contains("foxglove_max_viewers"), "{e}");
+        }
+    }
+
+    /// Issue 19 failure 8: `writer_cpu` was ignored silently, `log_dir = ""` logged into the
+    /// current directory.
+    #[test]
+    fn cpus_and_paths_are_checked() {
+        let cpus = configured_cpus();
+        for key in ["server_cpu", "writer_cpu"] {
+            let mut c = Config::default();
+            let bad = Some(cpus + 7);
+            if key == "server_cpu" {
+                c.server_cpu = bad;
+            } else {
+                c.writer_cpu = bad;
+            }
+            let e = rejected(c);
+            assert!(e.contains(key) && e.contains("does not exist"), "{e}");
+        }
+        let c: Config = toml::from_str("log_dir = \"\"").unwrap();
+        let e = rejected(c);
+        assert!(e.contains("log_dir") && e.contains("empty"), "{e}");
+        let e = rejected(Config {
+            ipc_root: Some("relative/dir".into()),
+            ..Config::default()
+        });
+        assert!(e.contains("ipc_root") && e.contains("absolute"), "{e}");
+        for mode in [0o400, 0o755, 0o4640, 0o200] {
+            let e = rejected(Config {
+                log_mode: mode,
+                ..Config::default()
+            });
+            assert!(e.contains("log_mode"), "{e}");
+        }
+        let c: Config = toml::from_str("log_mode = 0o600").unwrap();
+        assert_eq!(c.log_mode, 0o600);
+        c.validate().unwrap();
+    }
+
+    #[test]
+    fn the_token_file_must_be_private_and_well_formed() {
+        use std::os::unix::fs::PermissionsExt;
+        let path = std::env::temp_dir().join(format!("fopd-token-test-{}", std::process::id()));
+        std::fs::write(&path, "0123456789abcdef-token\n").unwrap();
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o644)).unwrap();
+        let e = read_token(&path).unwrap_err().to_string();
+        assert!(e.contains("chmod 600"), "{e}");
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600)).unwrap();
+        assert_eq!(read_token(&path).unwrap(), "0123456789abcdef-token");
+        std::fs::write(&path, "short").unwrap();
+        assert!(read_token(&path).is_err());
+        std::fs::write(&path, "has spaces in the middle of it").unwrap();
+        assert!(read_token(&path).is_err());
+        let _ = std::fs::remove_file(&path);
     }
 
     #[test]

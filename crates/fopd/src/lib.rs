@@ -9,21 +9,21 @@
 //! service name, and log write failures are reported and counted (see [`server`], [`log`]).
 //!
 //! Modules: [`msg`] (wire types and byte layout), [`config`], [`server`] (the daemon),
-//! [`client`] (the Rust client library), [`log`] (MCAP writer, record types, schemas,
-//! Foxglove scene, checked reading), [`live`] (the log's topics live over the Foxglove
-//! WebSocket protocol, fed by the writer thread), [`replay`], [`export`] (CSV, JSON Lines and
-//! ROS 2 bags of a log's solves), [`demo`].
+//! [`client`] (the Rust client library), [`access`] (who may use the iceoryx2 directories,
+//! and what a permission error means), [`log`] (the MCAP writer thread), [`live`] (the
+//! log's topics live over the Foxglove WebSocket protocol, fed by the writer thread, safe
+//! against hostile viewers), [`demo`]. The log format, its reader, the request validation
+//! the daemon shares with `fop replay`, the replay and the exports are the `fop_log` crate's.
 
 #![warn(missing_docs)]
 
+pub mod access;
 pub mod client;
 pub mod config;
 pub mod demo;
-pub mod export;
 pub mod live;
 pub mod log;
 pub mod msg;
-pub mod replay;
 pub mod server;
 
 pub use client::{Client, ClientError, ClientOptions, WaitMode};

@@ -35,7 +35,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Serve requests until SIGINT/SIGTERM (the default).
-    Run(RunArgs),
+    Run(Box<RunArgs>),
     /// Start the daemon and a simulated 1 kHz controller, print latency, say where the log is.
     Demo(DemoArgs),
     /// A load client: register the demo grasp and stream solves (for tests and scripts).
@@ -93,8 +93,20 @@ struct RunArgs {
     writer_cpu: Option<usize>,
     #[arg(long, value_name = "PORT", help = dflt("Serve the log's topics live over the Foxglove WebSocket protocol on this port (0 = a free port); fed by the MCAP writer, never by the server thread", "off"))]
     foxglove_ws: Option<u16>,
-    #[arg(long, help = dflt("Address of the live Foxglove server", defaults().foxglove_host))]
+    #[arg(long, help = dflt("Address of the live Foxglove server (the daemon warns when it is not loopback)", defaults().foxglove_host))]
     foxglove_host: Option<String>,
+    #[arg(long, help = dflt("Most viewers of the live Foxglove view at once (1..=64)", defaults().foxglove_max_viewers))]
+    foxglove_max_viewers: Option<usize>,
+    #[arg(long, value_name = "FILE", help = dflt("File holding the access token live viewers must present (ws://HOST:PORT/?token=TOKEN); readable by its owner only", "no token"))]
+    foxglove_token_file: Option<PathBuf>,
+    #[arg(long, help = dflt("Time a live viewer has to complete its handshake (ms)", defaults().foxglove_handshake_ms))]
+    foxglove_handshake_ms: Option<u64>,
+    #[arg(long, help = dflt("Drop a live viewer that answers no ping for this long (ms)", defaults().foxglove_idle_ms))]
+    foxglove_idle_ms: Option<u64>,
+    #[arg(long, value_parser = parse_mode_bits, help = dflt("Mode of new MCAP log files, octal", format!("{:o}", defaults().log_mode)))]
+    log_mode: Option<u32>,
+    #[arg(long, value_name = "DIR", help = dflt("iceoryx2 root directory (clients must use the same)", "/tmp/iceoryx2/"))]
+    ipc_root: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -133,6 +145,15 @@ struct ClientArgs {
     /// Keep going after errors (counts them) instead of exiting.
     #[arg(long)]
     keep_going: bool,
+    /// The daemon's iceoryx2 root directory (its --ipc-root).
+    #[arg(long, value_name = "DIR")]
+    ipc_root: Option<PathBuf>,
+}
+
+/// An octal file mode such as `640` or `0o640`.
+fn parse_mode_bits(s: &str) -> Result<u32, String> {
+    let digits = s.trim_start_matches("0o");
+    u32::from_str_radix(digits, 8).map_err(|_| format!("`{s}` is not an octal mode such as 640"))
 }
 
 fn parse_mode(s: &str) -> Result<ServerMode, String> {
@@ -198,6 +219,24 @@ fn build_config(a: &RunArgs) -> Result<Config, String> {
     if let Some(v) = &a.foxglove_host {
         cfg.foxglove_host = v.clone();
     }
+    if let Some(v) = a.foxglove_max_viewers {
+        cfg.foxglove_max_viewers = v;
+    }
+    if let Some(v) = &a.foxglove_token_file {
+        cfg.foxglove_token_file = Some(v.clone());
+    }
+    if let Some(v) = a.foxglove_handshake_ms {
+        cfg.foxglove_handshake_ms = v;
+    }
+    if let Some(v) = a.foxglove_idle_ms {
+        cfg.foxglove_idle_ms = v;
+    }
+    if let Some(v) = a.log_mode {
+        cfg.log_mode = v;
+    }
+    if let Some(v) = &a.ipc_root {
+        cfg.ipc_root = Some(v.clone());
+    }
     cfg.validate().map_err(|e| e.to_string())?;
     Ok(cfg)
 }
@@ -205,8 +244,28 @@ fn build_config(a: &RunArgs) -> Result<Config, String> {
 /// Exit status of a run that lost log records.
 const EXIT_LOG_LOST: u8 = 3;
 
+/// The warning printed when the live view is reachable beyond this machine.
+fn exposure_warning(cfg: &Config) -> Option<String> {
+    cfg.foxglove_ws?;
+    if fopd::live::is_loopback(&cfg.foxglove_host) {
+        return None;
+    }
+    let token = if cfg.foxglove_token_file.is_some() {
+        "viewers need the access token, but it and the data travel unencrypted (no TLS)"
+    } else {
+        "NO access token is required (set --foxglove-token-file)"
+    };
+    Some(format!(
+        "fopd: WARNING: the live Foxglove view listens on {}, beyond loopback: anyone who can reach this address over the network can watch every request and response; {token}. Bind 127.0.0.1 and use an SSH tunnel unless you mean this (README, Security).",
+        cfg.foxglove_host
+    ))
+}
+
 fn run(a: &RunArgs) -> Result<ExitCode, String> {
     let cfg = build_config(a)?;
+    if let Some(w) = exposure_warning(&cfg) {
+        eprintln!("{w}");
+    }
     let mut daemon = fopd::Daemon::new(cfg.clone()).map_err(|e| e.to_string())?;
     let (tx, rx) = std::sync::mpsc::channel();
     daemon.notify_ready(tx);
@@ -333,6 +392,7 @@ fn client_cmd(a: &ClientArgs) -> Result<(), String> {
     };
     opts.timeout = Duration::from_millis(a.timeout_ms);
     opts.connect_timeout = Duration::from_secs(20);
+    opts.ipc_root = a.ipc_root.clone();
     let mut client = Client::connect(opts).map_err(|e| e.to_string())?;
     let grasp = demo::demo_grasp();
     let deadline = Instant::now() + Duration::from_secs(20);

@@ -79,96 +79,15 @@
 use iceoryx2::prelude::*;
 use iceoryx2_bb_container::vector::{StaticVec, Vector};
 
-/// Compile-time capacity of contacts per grasp (the runtime limit can be lower).
-pub const MAX_CONTACTS: usize = 32;
+pub use fop_log::wire::{
+    CONTACT_FLAGS, CONTACT_HAS_MAX_NORMAL, CONTACT_HAS_MIN_NORMAL, CONTACT_HAS_TANGENT, Code,
+    FIELD_FLAGS, FIELD_MODEL, FIELD_OBJECT_SIZE, FIELD_POSE, FIELDS, FLAG_NOTIFY, FLAG_POSE,
+    IDENTITY_POSE, MAX_CONTACTS, MESSAGE_LEN, MODEL_POINT, MODEL_SOFT, REQUEST_FLAGS,
+    RequestFields, WireContact, field_code, field_name, kind, objective_code, objective_from_code,
+};
+
 /// Byte offset of the `u64` contact count inside a [`Request`].
 pub const CONTACTS_LEN_OFFSET: usize = 208 + MAX_CONTACTS * 112;
-/// Length of the error text buffer in a [`Response`].
-pub const MESSAGE_LEN: usize = 92;
-
-/// Request kinds.
-pub mod kind {
-    /// Register a grasp; the response carries the new session handle.
-    pub const REGISTER: u32 = 1;
-    /// Solve the registered grasp for a new wrench.
-    pub const SOLVE: u32 = 2;
-    /// Release the session.
-    pub const UNREGISTER: u32 = 3;
-}
-
-/// Request flag: the client wants an iceoryx2 event after each response.
-pub const FLAG_NOTIFY: u32 = 1;
-/// Request flag: `pose` holds the object's pose in the world (drawn in the Foxglove scene).
-pub const FLAG_POSE: u32 = 2;
-/// Every request flag bit the daemon knows; others are rejected.
-pub const REQUEST_FLAGS: u32 = FLAG_NOTIFY | FLAG_POSE;
-/// Contact flag: `tangent` is given.
-pub const CONTACT_HAS_TANGENT: u32 = 1;
-/// Contact flag: `max_normal` is given.
-pub const CONTACT_HAS_MAX_NORMAL: u32 = 2;
-/// Contact flag: `min_normal` is given.
-pub const CONTACT_HAS_MIN_NORMAL: u32 = 4;
-/// Every contact flag bit the daemon knows; others are rejected.
-pub const CONTACT_FLAGS: u32 =
-    CONTACT_HAS_TANGENT | CONTACT_HAS_MAX_NORMAL | CONTACT_HAS_MIN_NORMAL;
-/// Contact model: point contact with Coulomb friction.
-pub const MODEL_POINT: u32 = 0;
-/// Contact model: soft contact (elliptic, torsion coefficient `torsion`).
-pub const MODEL_SOFT: u32 = 1;
-
-/// `error_field` of a contact's unknown `model`.
-pub const FIELD_MODEL: u32 = 11;
-/// `error_field` of unknown request or contact flag bits (`error_contact` says which contact).
-pub const FIELD_FLAGS: u32 = 12;
-/// `error_field` of a non-finite or zero-quaternion `pose`.
-pub const FIELD_POSE: u32 = 13;
-/// `error_field` of a negative or non-finite `object_size`.
-pub const FIELD_OBJECT_SIZE: u32 = 14;
-
-/// Outcome of a request at the protocol level (the solver outcome is in `status`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[repr(u32)]
-pub enum Code {
-    /// Accepted and solved (see `status`).
-    Ok = 0,
-    /// The grasp or wrench is invalid; `error_field`, `error_contact`, `message` say why.
-    Invalid = 1,
-    /// The session is unknown (daemon restarted, or the session was released): re-register.
-    UnknownSession = 2,
-    /// More contacts than the daemon's limit.
-    TooManyContacts = 3,
-    /// All client slots are taken.
-    ServerFull = 4,
-    /// The request kind is not one of [`kind`].
-    BadKind = 5,
-}
-
-impl Code {
-    /// Decodes a wire code.
-    pub fn from_u32(v: u32) -> Option<Code> {
-        Some(match v {
-            0 => Code::Ok,
-            1 => Code::Invalid,
-            2 => Code::UnknownSession,
-            3 => Code::TooManyContacts,
-            4 => Code::ServerFull,
-            5 => Code::BadKind,
-            _ => return None,
-        })
-    }
-
-    /// Stable lower-case name, used in logs.
-    pub fn name(self) -> &'static str {
-        match self {
-            Code::Ok => "ok",
-            Code::Invalid => "invalid",
-            Code::UnknownSession => "unknown_session",
-            Code::TooManyContacts => "too_many_contacts",
-            Code::ServerFull => "server_full",
-            Code::BadKind => "bad_kind",
-        }
-    }
-}
 
 /// One contact of a grasp on the wire.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
@@ -198,40 +117,42 @@ pub struct ContactMsg {
 impl ContactMsg {
     /// Encodes a library contact.
     pub fn from_contact(c: &fop::Contact) -> Self {
-        let mut flags = 0;
-        if c.tangent.is_some() {
-            flags |= CONTACT_HAS_TANGENT;
-        }
-        if c.max_normal.is_some() {
-            flags |= CONTACT_HAS_MAX_NORMAL;
-        }
-        if c.min_normal.is_some() {
-            flags |= CONTACT_HAS_MIN_NORMAL;
-        }
+        ContactMsg::from_wire(&WireContact::from_contact(c))
+    }
+
+    /// The message of a plain contact.
+    pub fn from_wire(w: &WireContact) -> Self {
         ContactMsg {
-            position: c.position,
-            normal: c.normal,
-            tangent: c.tangent.unwrap_or([0.0; 3]),
-            mu: c.mu,
-            torsion: c.torsion.unwrap_or(0.0),
-            max_normal: c.max_normal.unwrap_or(0.0),
-            min_normal: c.min_normal.unwrap_or(0.0),
-            model: u32::from(c.torsion.is_some()),
-            flags,
+            position: w.position,
+            normal: w.normal,
+            tangent: w.tangent,
+            mu: w.mu,
+            torsion: w.torsion,
+            max_normal: w.max_normal,
+            min_normal: w.min_normal,
+            model: w.model,
+            flags: w.flags,
         }
     }
 
-    /// Decodes into a library contact (validation happens in `fop::Solver::new`).
-    pub fn to_contact(&self) -> fop::Contact {
-        fop::Contact {
+    /// The contact as plain values (what validation and the log see).
+    pub fn wire(&self) -> WireContact {
+        WireContact {
             position: self.position,
             normal: self.normal,
-            tangent: (self.flags & CONTACT_HAS_TANGENT != 0).then_some(self.tangent),
+            tangent: self.tangent,
             mu: self.mu,
-            torsion: (self.model == 1).then_some(self.torsion),
-            max_normal: (self.flags & CONTACT_HAS_MAX_NORMAL != 0).then_some(self.max_normal),
-            min_normal: (self.flags & CONTACT_HAS_MIN_NORMAL != 0).then_some(self.min_normal),
+            torsion: self.torsion,
+            max_normal: self.max_normal,
+            min_normal: self.min_normal,
+            model: self.model,
+            flags: self.flags,
         }
+    }
+
+    /// Decodes into a library contact (validation happens in `fop_log::check`).
+    pub fn to_contact(&self) -> fop::Contact {
+        self.wire().to_contact()
     }
 }
 
@@ -275,9 +196,6 @@ pub struct Request {
     /// The grasp (register).
     pub contacts: StaticVec<ContactMsg, MAX_CONTACTS>,
 }
-
-/// The identity pose `[0, 0, 0, 0, 0, 0, 1]`.
-pub const IDENTITY_POSE: [f64; 7] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0];
 
 impl Default for Request {
     fn default() -> Self {
@@ -367,6 +285,40 @@ impl Request {
     /// The contacts, or `None` if the length field exceeds the capacity (garbage input).
     pub fn contact_slice(&self) -> Option<&[ContactMsg]> {
         (self.contacts.len() <= MAX_CONTACTS).then(|| self.contacts.as_slice())
+    }
+
+    /// The scalar fields as plain values (what `fop_log::check` validates and the log keeps).
+    pub fn fields(&self) -> RequestFields {
+        RequestFields {
+            kind: self.kind,
+            flags: self.flags,
+            seq: self.seq,
+            session: self.session,
+            wrench: self.wrench,
+            objective: self.objective,
+            max_newton_steps: self.max_newton_steps,
+            rel_tol: self.rel_tol,
+            abs_tol: self.abs_tol,
+            upper_target: self.upper_target,
+            lower_target: self.lower_target,
+            warm_start: self.warm_start,
+            pose: self.pose,
+            object_size: self.object_size,
+            contacts_len: self.contacts.len() as u64,
+        }
+    }
+
+    /// The contacts as plain values, copied into `buf` (no allocation); `None` if the length
+    /// field exceeds the capacity.
+    pub fn wire_contacts<'a>(
+        &self,
+        buf: &'a mut [WireContact; MAX_CONTACTS],
+    ) -> Option<&'a [WireContact]> {
+        let c = self.contact_slice()?;
+        for (b, m) in buf.iter_mut().zip(c) {
+            *b = m.wire();
+        }
+        Some(&buf[..c.len()])
     }
 }
 
@@ -558,57 +510,6 @@ pub unsafe fn write_small_request(
         addr_of_mut!((*p).object_size).write([0.0; 3]);
         PlacementDefault::placement_default(addr_of_mut!((*p).contacts));
     }
-}
-
-/// Wire code of an objective.
-pub fn objective_code(o: fop::Objective) -> u32 {
-    match o {
-        fop::Objective::MaxForce => 0,
-        fop::Objective::SumForce => 1,
-        fop::Objective::SumSquares => 2,
-        fop::Objective::MaxNormal => 3,
-    }
-}
-
-/// Objective of a wire code.
-pub fn objective_from_code(c: u32) -> Option<fop::Objective> {
-    fop::Objective::ALL.get(c as usize).copied()
-}
-
-/// All `fop::Field` values in wire order (`error_field` = index + 1).
-pub const FIELDS: [fop::Field; 10] = [
-    fop::Field::Contacts,
-    fop::Field::Position,
-    fop::Field::Normal,
-    fop::Field::Tangent,
-    fop::Field::Mu,
-    fop::Field::Torsion,
-    fop::Field::MaxNormal,
-    fop::Field::MinNormal,
-    fop::Field::Wrench,
-    fop::Field::Setting,
-];
-
-/// Name of an `error_field` code (`None` for 0 and unknown codes).
-pub fn field_name(code: u32) -> Option<&'static str> {
-    match code {
-        FIELD_MODEL => Some("model"),
-        FIELD_FLAGS => Some("flags"),
-        FIELD_POSE => Some("pose"),
-        FIELD_OBJECT_SIZE => Some("object_size"),
-        _ => code
-            .checked_sub(1)
-            .and_then(|i| FIELDS.get(i as usize))
-            .map(|f| f.name()),
-    }
-}
-
-/// Wire code of a field.
-pub fn field_code(f: fop::Field) -> u32 {
-    FIELDS
-        .iter()
-        .position(|&x| x == f)
-        .map_or(0, |i| i as u32 + 1)
 }
 
 /// Writes `text` NUL-padded (truncated at a char boundary) into a message buffer.

@@ -60,7 +60,10 @@ use iceoryx2::port::server::Server as RpcServer;
 use iceoryx2::prelude::*;
 use iceoryx2_bb_container::vector::Vector;
 
-use crate::config::{self, Config, ServerMode, effective_settings};
+use fop_log::check::{Accepted, Limits, Rejection, check_request};
+use fop_log::wire::{MAX_CONTACTS, WireContact};
+
+use crate::config::{self, Config, ServerMode};
 use crate::log::{LogShared, LogSummary, LogWriter, Record};
 use crate::msg::{self, Code, MessageWriter, Request, Response, kind};
 
@@ -79,6 +82,9 @@ pub enum ServerError {
     /// The live Foxglove view could not start.
     #[error(transparent)]
     Live(#[from] crate::live::LiveError),
+    /// The iceoryx2 directories are not safe to use.
+    #[error(transparent)]
+    Access(#[from] crate::access::AccessError),
     /// Another live daemon serves the service.
     #[error(
         "service {service} is already served by a running fopd (pid {pid}); stop it or choose another --service"
@@ -118,8 +124,18 @@ pub struct RunSummary {
 pub struct LiveSummary {
     /// The port it served.
     pub port: u16,
-    /// Messages it dropped because it was behind (the log lost none of them).
+    /// Messages it dropped because it or a viewer was behind (the log lost none of them).
     pub dropped: u64,
+    /// Viewers that connected.
+    pub viewers: u64,
+    /// Connections closed at once because too many were in their handshake.
+    pub refused: u64,
+    /// Handshakes that failed: no subprotocol, a wrong token, too slow, no free slot.
+    pub rejected: u64,
+    /// Viewers dropped because they stopped answering.
+    pub idle_drops: u64,
+    /// Accept errors (`EMFILE` and the like) the view survived.
+    pub accept_errors: u64,
 }
 
 /// Stops a running daemon from another thread.
@@ -145,11 +161,15 @@ struct Slot {
 }
 
 /// Removes dead iceoryx2 nodes (crashed clients or a crashed previous daemon) periodically.
-fn spawn_janitor(stop: StopHandle) -> std::thread::JoinHandle<()> {
+fn spawn_janitor(
+    stop: StopHandle,
+    ipc_cfg: iceoryx2::config::Config,
+) -> std::thread::JoinHandle<()> {
     std::thread::Builder::new()
         .name("fopd-janitor".into())
         .spawn(move || {
             let node = NodeBuilder::new()
+                .config(&ipc_cfg)
                 .signal_handling_mode(SignalHandlingMode::Disabled)
                 .create::<ipc::Service>();
             let Ok(node) = node else { return };
@@ -267,9 +287,19 @@ impl Daemon {
         {
             eprintln!("fopd: cannot pin server thread to CPU {cpu}: {e}");
         }
+        let ipc_cfg =
+            crate::access::ipc_config(cfg.ipc_root.as_deref()).map_err(ServerError::Ipc)?;
+        crate::access::check_ipc_dirs(&ipc_cfg)?;
         let node = NodeBuilder::new()
+            .config(&ipc_cfg)
             .create::<ipc::Service>()
-            .map_err(ipc("create node"))?;
+            .map_err(|e| {
+                ServerError::Ipc(crate::access::explain(
+                    &ipc_cfg,
+                    "create node",
+                    &format!("{e:?}"),
+                ))
+            })?;
         // A previous daemon or client that crashed leaves stale resources; remove them first.
         let _ = node.try_cleanup_dead_nodes();
 
@@ -332,9 +362,9 @@ impl Daemon {
         };
 
         // The live view is started before the writer that feeds it, and stopped after it.
-        let live = match cfg.foxglove_ws {
-            Some(port) => {
-                let v = crate::live::LiveView::start(&cfg.foxglove_host, port)?;
+        let live = match cfg.live_options()? {
+            Some(opts) => {
+                let v = crate::live::LiveView::start(opts)?;
                 self.live_port.store(u32::from(v.port()), Ordering::Release);
                 Some(v)
             }
@@ -344,14 +374,16 @@ impl Daemon {
             Some(dir) => Some(LogWriter::start_full(
                 &cfg,
                 dir,
-                self.opener.take().unwrap_or_else(crate::log::file_opener),
+                self.opener
+                    .take()
+                    .unwrap_or_else(|| crate::log::file_opener(cfg.log_mode)),
                 live.as_ref().map(|v| v.feed()),
             )?),
             None => None,
         };
         let log_shared = log.as_ref().map(|l| l.shared());
 
-        let janitor = spawn_janitor(self.stop.clone());
+        let janitor = spawn_janitor(self.stop.clone(), ipc_cfg.clone());
         if let Some(tx) = ready {
             let _ = tx.send(Ok(cfg
                 .log_dir
@@ -362,6 +394,7 @@ impl Daemon {
 
         let mut core = Core {
             cfg: cfg.clone(),
+            limits: cfg.limits(),
             node: &node,
             slots: (0..cfg.max_clients)
                 .map(|_| Slot {
@@ -453,9 +486,16 @@ impl Daemon {
             summary.log = Some(log.finish());
         }
         if let Some(v) = live {
+            let st = v.stats();
+            let n = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed);
             summary.live = Some(LiveSummary {
                 port: v.port(),
-                dropped: v.feed().dropped(),
+                dropped: v.dropped(),
+                viewers: n(&st.viewers),
+                refused: n(&st.refused),
+                rejected: n(&st.rejected),
+                idle_drops: n(&st.idle_drops),
+                accept_errors: n(&st.accept_errors),
             });
             v.stop();
         }
@@ -473,6 +513,7 @@ type RpcFactory = iceoryx2::service::port_factory::request_response::PortFactory
 
 struct Core<'a> {
     cfg: Config,
+    limits: Limits,
     node: &'a Node<ipc::Service>,
     slots: Vec<Slot>,
     log: Option<Arc<LogShared>>,
@@ -605,23 +646,23 @@ impl Core<'_> {
         drop(active);
     }
 
-    /// Fills `out`; returns the slot to notify, if any.
+    /// Fills `out`; returns the slot to notify, if any. Every request is first checked by
+    /// `fop_log::check` (the function `fop replay` uses too), before any state is looked at.
     fn respond(&mut self, req: &Request, client: u128, out: &mut Response) -> Option<usize> {
-        if !matches!(req.kind, kind::REGISTER | kind::SOLVE | kind::UNREGISTER) {
-            set_error(out, Code::BadKind, "kind: unknown request kind");
-            return None;
-        }
-        if !check_common(req, out) {
-            return None;
-        }
-        match req.kind {
-            kind::REGISTER => self.register(req, client, out),
-            kind::SOLVE => {
+        let mut buf = [WireContact::default(); MAX_CONTACTS];
+        let contacts = req.wire_contacts(&mut buf).unwrap_or(&[]);
+        match check_request(&req.fields(), contacts, &self.limits) {
+            Err(rej) => {
+                reject(out, &rej);
+                None
+            }
+            Ok(Accepted::Register(solver)) => self.register(req, *solver, client, out),
+            Ok(Accepted::Solve) => {
                 let i = self.lookup(req.session, client, out)?;
                 let slot = &mut self.slots[i];
                 let solver = slot.solver.as_mut().expect("live slot has a solver");
                 if let Err(e) = solver.set_wrench(req.wrench) {
-                    fill_setup_error(out, &e);
+                    reject(out, &Rejection::setup(e));
                     return Some(i);
                 }
                 let t = Instant::now();
@@ -630,7 +671,7 @@ impl Core<'_> {
                 fill_solution(out, sol, ns);
                 Some(i)
             }
-            _ => {
+            Ok(Accepted::Unregister) => {
                 let i = self.lookup(req.session, client, out)?;
                 self.free(i);
                 None
@@ -664,31 +705,14 @@ impl Core<'_> {
         s.generation += 1;
     }
 
-    fn register(&mut self, req: &Request, client: u128, out: &mut Response) -> Option<usize> {
-        let Some(contacts) = req.contact_slice() else {
-            set_error(
-                out,
-                Code::TooManyContacts,
-                "contacts: length exceeds capacity 32",
-            );
-            return None;
-        };
-        if contacts.len() > self.cfg.max_contacts {
-            let _ = write!(
-                MessageWriter::new(&mut out.message),
-                "contacts: {} contacts exceed the limit {}",
-                contacts.len(),
-                self.cfg.max_contacts
-            );
-            out.code = Code::TooManyContacts as u32;
-            return None;
-        }
-        if !check_register(req, contacts, self.cfg.newton_step_cap, out) {
-            return None;
-        }
-        let Some(objective) = msg::objective_from_code(req.objective) else {
-            unreachable!("check_register accepts only known objectives")
-        };
+    /// Gives a checked register a slot (the client's own, or a free one), solves it once.
+    fn register(
+        &mut self,
+        req: &Request,
+        mut solver: fop::Solver,
+        client: u128,
+        out: &mut Response,
+    ) -> Option<usize> {
         // One session per client port: a re-register replaces the old grasp.
         let find = |slots: &[Slot]| {
             slots
@@ -707,24 +731,15 @@ impl Core<'_> {
             set_error(out, Code::ServerFull, "all client slots are taken");
             return None;
         };
-        let problem = fop::Problem {
-            contacts: contacts.iter().map(|c| c.to_contact()).collect(),
-            wrench: req.wrench,
-            objective,
-        };
-        let settings = effective_settings(req, &self.cfg);
-        let mut solver = match fop::Solver::new(&problem, settings) {
-            Ok(s) => s,
-            Err(e) => {
-                fill_setup_error(out, &e);
-                return None;
-            }
-        };
         let notifier = if req.flags & msg::FLAG_NOTIFY != 0 {
             match self.client_notifier(client) {
                 Ok(n) => Some(n),
                 Err(e) => {
-                    set_error(out, Code::Invalid, &format!("flags: cannot notify: {e}"));
+                    set_error(
+                        out,
+                        Code::Unavailable,
+                        &format!("flags: cannot set up the notification event: {e}"),
+                    );
                     return None;
                 }
             }
@@ -788,125 +803,12 @@ impl Core<'_> {
     }
 }
 
-/// Writes an `invalid` error naming `field` (an `error_field` code) and `contact`.
-fn invalid(out: &mut Response, field: u32, contact: Option<usize>, args: core::fmt::Arguments) {
-    out.code = Code::Invalid as u32;
-    out.error_field = field;
-    out.error_contact = contact.map_or(-1, |c| c as i32);
-    let _ = MessageWriter::new(&mut out.message).write_fmt(args);
-}
-
-/// Checks the fields every request kind carries: flag bits and the pose.
-fn check_common(req: &Request, out: &mut Response) -> bool {
-    let unknown = req.flags & !msg::REQUEST_FLAGS;
-    if unknown != 0 {
-        invalid(
-            out,
-            msg::FIELD_FLAGS,
-            None,
-            format_args!("flags: unknown bits {unknown:#x} (known: 0x1 notify, 0x2 pose)"),
-        );
-        return false;
-    }
-    if req.flags & msg::FLAG_POSE != 0 {
-        let p = &req.pose;
-        let qn = (p[3] * p[3] + p[4] * p[4] + p[5] * p[5] + p[6] * p[6]).sqrt();
-        if !(p.iter().all(|v| v.is_finite()) && qn > 1e-9 && qn.is_finite()) {
-            invalid(
-                out,
-                msg::FIELD_POSE,
-                None,
-                format_args!("pose: must be finite with a non-zero quaternion"),
-            );
-            return false;
-        }
-    }
-    true
-}
-
-/// Checks the register-only fields that `fop::Solver::new` does not see: enum codes, flag
-/// bits, the step budget against the daemon's cap, the scene object size.
-fn check_register(
-    req: &Request,
-    contacts: &[msg::ContactMsg],
-    cap: u32,
-    out: &mut Response,
-) -> bool {
-    let setting = msg::field_code(fop::Field::Setting);
-    if msg::objective_from_code(req.objective).is_none() {
-        invalid(
-            out,
-            setting,
-            None,
-            format_args!(
-                "objective: unknown code {} (0 max_force, 1 sum_force, 2 sum_squares, 3 max_normal)",
-                req.objective
-            ),
-        );
-        return false;
-    }
-    if req.warm_start > 1 {
-        invalid(
-            out,
-            setting,
-            None,
-            format_args!("warm_start: must be 0 or 1, got {}", req.warm_start),
-        );
-        return false;
-    }
-    if req.max_newton_steps > cap {
-        invalid(
-            out,
-            setting,
-            None,
-            format_args!(
-                "max_newton_steps: {} exceeds the daemon's cap {cap}",
-                req.max_newton_steps
-            ),
-        );
-        return false;
-    }
-    if !req.object_size.iter().all(|v| v.is_finite() && *v >= 0.0) {
-        invalid(
-            out,
-            msg::FIELD_OBJECT_SIZE,
-            None,
-            format_args!("object_size: must be finite and non-negative"),
-        );
-        return false;
-    }
-    for (i, c) in contacts.iter().enumerate() {
-        if !matches!(c.model, msg::MODEL_POINT | msg::MODEL_SOFT) {
-            invalid(
-                out,
-                msg::FIELD_MODEL,
-                Some(i),
-                format_args!(
-                    "contacts[{i}].model: unknown model {} (0 point, 1 soft)",
-                    c.model
-                ),
-            );
-            return false;
-        }
-        let unknown = c.flags & !msg::CONTACT_FLAGS;
-        if unknown != 0 {
-            invalid(
-                out,
-                msg::FIELD_FLAGS,
-                Some(i),
-                format_args!("contacts[{i}].flags: unknown bits {unknown:#x} (known: 0x7)"),
-            );
-            return false;
-        }
-    }
-    true
-}
-
-fn fill_setup_error(out: &mut Response, e: &fop::SetupError) {
-    out.code = Code::Invalid as u32;
-    out.error_field = msg::field_code(e.field);
-    out.error_contact = e.contact.map_or(-1, |c| c as i32);
-    let _ = write!(MessageWriter::new(&mut out.message), "{e}");
+/// Writes a rejection into the response: code, field, contact and message.
+fn reject(out: &mut Response, rej: &Rejection) {
+    out.code = rej.code as u32;
+    out.error_field = rej.field;
+    out.error_contact = rej.contact.map_or(-1, |c| c as i32);
+    let _ = write!(MessageWriter::new(&mut out.message), "{rej}");
 }
 
 fn fill_solution(out: &mut Response, sol: &fop::Solution, solve_ns: u64) {

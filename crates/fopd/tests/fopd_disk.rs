@@ -16,7 +16,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use common::{DaemonProcess, grasp, unique};
-use fopd::log::{LogRequest, LogSink, Opener, TOPIC_REQUEST, read_log};
+use fop_log::{LogRequest, TOPIC_REQUEST, read_log};
+use fopd::log::{LogSink, Opener};
 use fopd::{Client, ClientOptions, Config, ServerMode, WaitMode};
 
 fn client(service: &str) -> Client {

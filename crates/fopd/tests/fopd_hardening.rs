@@ -9,9 +9,9 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use common::{DaemonProcess, TestDaemon, grasp, unique};
-use fopd::log::FileState;
+use fop_log::FileState;
+use fop_log::replay::{ReplayOptions, replay_files};
 use fopd::msg::{self, ContactMsg, Request};
-use fopd::replay::{ReplayOptions, replay_files};
 use fopd::{Client, ClientError, ClientOptions, Code, Config, ServerMode, WaitMode};
 
 fn rejected(r: Result<&fopd::Response, ClientError>) -> (Code, String) {
@@ -341,7 +341,7 @@ fn unknown_enum_values_and_flag_bits_are_rejected() {
     drop(c);
     let log = d.finish().log.unwrap();
     // The rejections are logged with the field named.
-    let (raw, _) = fopd::log::read_topic(&log.files[0], fopd::log::TOPIC_RESPONSE).unwrap();
+    let (raw, _) = fop_log::read_topic(&log.files[0], fop_log::TOPIC_RESPONSE).unwrap();
     let fields: Vec<String> = raw
         .iter()
         .filter_map(|b| {

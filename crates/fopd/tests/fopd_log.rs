@@ -5,8 +5,8 @@ mod common;
 use std::time::Duration;
 
 use common::{DaemonProcess, TestDaemon, grasp, mcap_files, unique};
-use fopd::log::{LogRequest, TOPIC_REQUEST, TOPIC_RESPONSE, read_topic};
-use fopd::replay::{ReplayOptions, replay_files};
+use fop_log::replay::{ReplayOptions, replay_files};
+use fop_log::{LogRequest, TOPIC_REQUEST, TOPIC_RESPONSE, read_topic};
 use fopd::{Client, ClientOptions, Config, ServerMode, WaitMode};
 
 fn wrench(k: usize) -> [f64; 6] {

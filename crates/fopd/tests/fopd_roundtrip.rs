@@ -3,7 +3,7 @@
 mod common;
 
 use common::{TestDaemon, balance_residual, grasp, mcap_files};
-use fopd::log::{LogRequest, LogResponse, TOPIC_REQUEST, TOPIC_RESPONSE, TOPIC_SCENE, read_topic};
+use fop_log::{LogRequest, LogResponse, TOPIC_REQUEST, TOPIC_RESPONSE, TOPIC_SCENE, read_topic};
 use fopd::{Client, ClientOptions, Code, ServerMode, WaitMode};
 
 fn wrench_at(k: usize) -> [f64; 6] {

@@ -7,7 +7,7 @@ mod common;
 use std::time::Duration;
 
 use common::{TestDaemon, unique};
-use fopd::log::{TOPIC_SCENE, TOPIC_TF};
+use fop_log::{TOPIC_SCENE, TOPIC_TF};
 use fopd::{Client, ClientOptions, Config, ServerMode, WaitMode};
 use foxglove::Decode;
 use foxglove::messages::{FrameTransform, SceneUpdate};

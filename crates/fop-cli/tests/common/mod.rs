@@ -1,6 +1,8 @@
 //! Shared helpers of the CLI integration tests: run the real `fop` binary.
 #![allow(dead_code)]
 
+pub mod log;
+
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::{Command, Output, Stdio};

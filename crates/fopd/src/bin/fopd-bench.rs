@@ -19,8 +19,8 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use clap::Parser;
+use fop_log::{LogRequest, TOPIC_REQUEST, TOPIC_RESPONSE, read_topic};
 use fopd::demo::{Percentiles, demo_grasp, wrench_at};
-use fopd::log::{LogRequest, TOPIC_REQUEST, TOPIC_RESPONSE, read_topic};
 use fopd::{Client, ClientOptions, WaitMode};
 
 #[derive(Parser)]

@@ -31,13 +31,16 @@ use std::time::{Duration, Instant};
 use crossbeam_queue::ArrayQueue;
 use serde::{Deserialize, Serialize};
 
-use super::foxglove;
-use super::record::{LogRequest, Record, log_request, log_response};
-use super::schema::{STATS_SCHEMA, request_schema, response_schema};
-use super::{LogError, TOPIC_REQUEST, TOPIC_RESPONSE, TOPIC_SCENE, TOPIC_STATS, TOPIC_TF};
+use fop_log::LogError;
+use fop_log::check::Limits;
+use fop_log::file::{LogFile, Topic};
+use fop_log::record::LogRequest;
+use fop_log::scene;
+use fop_log::wire::{self, Code, WireContact, kind};
+
+use super::record::{Record, log_request, log_response};
 use crate::config::Config;
-use crate::live::{LiveFeed, LiveTopic};
-use crate::msg::{self, Code, ContactMsg, kind};
+use crate::live::LiveFeed;
 
 /// Where the writer's bytes go: a file, or in tests a sink that fails like a full disk.
 pub trait LogSink: Write + Seek + Send {}
@@ -46,22 +49,47 @@ impl<T: Write + Seek + Send> LogSink for T {}
 /// Opens the sink for a new log file at the given path.
 pub type Opener = Arc<dyn Fn(&Path) -> std::io::Result<Box<dyn LogSink>> + Send + Sync>;
 
-/// Uncompressed bytes per MCAP chunk (the reader refuses chunks above
-/// [`super::read::MAX_CHUNK_BYTES`]).
-pub const CHUNK_BYTES: u64 = 1024 * 1024;
-
-/// The default opener: creates the file, takes an exclusive `flock` on it while it is being
-/// written (so `fop replay` can tell a file in progress from one cut off by a crash), and
-/// buffers writes.
-pub fn file_opener() -> Opener {
-    Arc::new(|path: &Path| {
-        let file = File::create(path)?;
+/// The default opener: creates the file with mode `mode` exactly (whatever the umask; it must
+/// not exist yet), takes an exclusive `flock` on it while it is being written (so
+/// `fop replay` can tell a file in progress from one cut off by a crash), and buffers writes.
+pub fn file_opener(mode: u32) -> Opener {
+    Arc::new(move |path: &Path| {
+        use std::os::unix::fs::{OpenOptionsExt, PermissionsExt};
+        let file = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .mode(mode)
+            .open(path)?;
+        file.set_permissions(std::fs::Permissions::from_mode(mode))?;
         lock_exclusive(&file);
         Ok(Box::new(FileSink {
             file,
             buf: Vec::with_capacity(FILE_BUF),
         }) as Box<dyn LogSink>)
     })
+}
+
+/// The mode of a log directory for files of mode `file_mode`: whoever may read the files may
+/// list the directory (0640 → 0750).
+pub fn dir_mode(file_mode: u32) -> u32 {
+    let read = file_mode & 0o044;
+    0o700 | read | read >> 2
+}
+
+/// Creates the log directory (and missing parents) with [`dir_mode`]; an existing directory
+/// is left as it is.
+fn create_log_dir(dir: &Path, file_mode: u32) -> std::io::Result<()> {
+    use std::os::unix::fs::DirBuilderExt;
+    if dir.is_dir() {
+        return Ok(());
+    }
+    std::fs::DirBuilder::new()
+        .recursive(true)
+        .mode(dir_mode(file_mode))
+        .create(dir)?;
+    // Exactly the mode, whatever the umask.
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(dir, std::fs::Permissions::from_mode(dir_mode(file_mode)))
 }
 
 fn lock_exclusive(file: &File) {
@@ -220,7 +248,7 @@ pub struct LogWriter {
 impl LogWriter {
     /// Creates the log directory and the first file, and starts the writer thread.
     pub fn start(cfg: &Config, dir: &Path) -> Result<LogWriter, LogError> {
-        Self::start_with(cfg, dir, file_opener())
+        Self::start_with(cfg, dir, file_opener(cfg.log_mode))
     }
 
     /// Like [`start`](Self::start), opening files with `opener`.
@@ -236,7 +264,7 @@ impl LogWriter {
         opener: Opener,
         live: Option<LiveFeed>,
     ) -> Result<LogWriter, LogError> {
-        std::fs::create_dir_all(dir).map_err(|source| LogError::Io {
+        create_log_dir(dir, cfg.log_mode).map_err(|source| LogError::Io {
             path: dir.to_path_buf(),
             source,
         })?;
@@ -255,6 +283,7 @@ impl LogWriter {
         );
         let mut state = WriterState {
             cfg: cfg.clone(),
+            limits: cfg.limits(),
             dir: dir.to_path_buf(),
             stem,
             shared: shared.clone(),
@@ -282,8 +311,10 @@ impl LogWriter {
         let thread = std::thread::Builder::new()
             .name("fopd-mcap".into())
             .spawn(move || {
-                if let Some(cpu) = writer_cpu {
-                    let _ = crate::config::pin_current_thread(cpu);
+                if let Some(cpu) = writer_cpu
+                    && let Err(e) = crate::config::pin_current_thread(cpu)
+                {
+                    eprintln!("fopd: cannot pin the MCAP writer thread to CPU {cpu}: {e}");
                 }
                 state.run()
             })
@@ -329,15 +360,11 @@ impl Drop for LogWriter {
     }
 }
 
+/// The file being written: the log format's [`LogFile`] over the guarded sink, and what the
+/// writer knows about it.
 struct McapFile {
-    writer: mcap::Writer<Guarded>,
+    log: LogFile<Guarded>,
     path: PathBuf,
-    ch_request: u16,
-    ch_response: u16,
-    ch_scene: u16,
-    ch_tf: u16,
-    ch_stats: u16,
-    sequence: u32,
     /// Records written since the last successful flush (lost if the next flush fails).
     unflushed: u64,
     /// Records in this file whose flush succeeded.
@@ -373,68 +400,30 @@ impl McapFile {
                 },
             )
         })?;
-        let e = file_error(&path);
         let bytes = Arc::new(AtomicU64::new(0));
-        let r = (|| {
-            let mut writer = mcap::WriteOptions::new()
-                .compression(Some(mcap::Compression::Lz4))
-                .chunk_size(Some(CHUNK_BYTES))
-                .profile("")
-                .create(Guarded {
-                    inner: sink,
-                    failed: false,
-                    bytes: bytes.clone(),
-                })?;
-            let none = BTreeMap::new();
-            let s_req =
-                writer.add_schema("fopd.Request", "jsonschema", request_schema().as_bytes())?;
-            let s_resp =
-                writer.add_schema("fopd.Response", "jsonschema", response_schema().as_bytes())?;
-            let scene = foxglove::scene_schema();
-            let s_scene = writer.add_schema(&scene.name, &scene.encoding, &scene.data)?;
-            let tf = foxglove::transform_schema();
-            let s_tf = writer.add_schema(&tf.name, &tf.encoding, &tf.data)?;
-            let s_stats = writer.add_schema("fopd.Stats", "jsonschema", STATS_SCHEMA.as_bytes())?;
-            let ch_request = writer.add_channel(s_req, TOPIC_REQUEST, "json", &none)?;
-            let ch_response = writer.add_channel(s_resp, TOPIC_RESPONSE, "json", &none)?;
-            let ch_scene =
-                writer.add_channel(s_scene, TOPIC_SCENE, &scene.message_encoding, &none)?;
-            let ch_tf = writer.add_channel(s_tf, TOPIC_TF, &tf.message_encoding, &none)?;
-            let ch_stats = writer.add_channel(s_stats, TOPIC_STATS, "json", &none)?;
-            Ok(McapFile {
-                writer,
-                path: path.clone(),
-                ch_request,
-                ch_response,
-                ch_scene,
-                ch_tf,
-                ch_stats,
-                sequence: 0,
-                unflushed: 0,
-                durable: 0,
-                bytes: bytes.clone(),
-            })
-        })();
-        r.map_err(|err| (false, e(err)))
+        let log = LogFile::create(Guarded {
+            inner: sink,
+            failed: false,
+            bytes: bytes.clone(),
+        })
+        .map_err(|err| (false, file_error(&path)(err)))?;
+        Ok(McapFile {
+            log,
+            path,
+            unflushed: 0,
+            durable: 0,
+            bytes,
+        })
     }
 
-    fn write(&mut self, channel: u16, t_ns: u64, data: &[u8]) -> Result<(), LogError> {
-        self.sequence = self.sequence.wrapping_add(1);
-        let r = self.writer.write_to_known_channel(
-            &mcap::records::MessageHeader {
-                channel_id: channel,
-                sequence: self.sequence,
-                log_time: t_ns,
-                publish_time: t_ns,
-            },
-            data,
-        );
+    fn write(&mut self, topic: Topic, t_ns: u64, data: &[u8]) -> Result<(), LogError> {
+        let r = self.log.write(topic, t_ns, data);
         r.map_err(file_error(&self.path))
     }
 
     /// Finishes the chunk and hands everything to the OS.
     fn flush(&mut self) -> Result<(), LogError> {
-        let r = self.writer.flush();
+        let r = self.log.flush();
         r.map_err(file_error(&self.path))?;
         self.durable += self.unflushed;
         self.unflushed = 0;
@@ -448,14 +437,14 @@ impl McapFile {
 
 /// One encoded message of a record.
 struct Encoded {
-    topic: LiveTopic,
+    topic: Topic,
     t_ns: u64,
     data: Vec<u8>,
 }
 
 struct Session {
     register: LogRequest,
-    contacts: Vec<ContactMsg>,
+    contacts: Vec<WireContact>,
     object_size: [f64; 3],
     pose: [f64; 7],
     last_scene_ns: u64,
@@ -463,6 +452,7 @@ struct Session {
 
 struct WriterState {
     cfg: Config,
+    limits: Limits,
     dir: PathBuf,
     stem: String,
     shared: Arc<LogShared>,
@@ -508,7 +498,7 @@ impl WriterState {
             let mut r = s.register.clone();
             r.carried_over = true;
             let data = serde_json::to_vec(&r).expect("log request serializes");
-            if let Err(e) = f.write(f.ch_request, t, &data) {
+            if let Err(e) = f.write(Topic::Request, t, &data) {
                 drop(f);
                 let _ = std::fs::remove_file(&path);
                 return Err((false, e));
@@ -532,7 +522,7 @@ impl WriterState {
         })
         .to_string();
         let f = self.file.as_mut().expect("file open");
-        f.write(f.ch_stats, t, data.as_bytes())
+        f.write(Topic::Stats, t, data.as_bytes())
     }
 
     /// Abandons the current file after `err`: counts what it did not make durable, reports
@@ -608,13 +598,7 @@ impl WriterState {
         let q = self.shared.dropped();
         meta.insert("dropped".to_string(), (q + self.dropped_write).to_string());
         let path = f.path.clone();
-        f.writer
-            .write_metadata(&mcap::records::Metadata {
-                name: "fopd".to_string(),
-                metadata: meta,
-            })
-            .map_err(file_error(&path))?;
-        f.writer.finish().map_err(file_error(&path))?;
+        f.log.finish(meta).map_err(file_error(&path))?;
         f.durable += f.unflushed;
         f.unflushed = 0;
         self.file = None;
@@ -633,12 +617,18 @@ impl WriterState {
                 let pose = self
                     .sessions
                     .get(&rec.response.session)
-                    .map_or(msg::IDENTITY_POSE, |s| s.pose);
+                    .map_or(wire::IDENTITY_POSE, |s| s.pose);
                 self.sessions.insert(
                     rec.response.session,
                     Session {
                         register,
-                        contacts: rec.request.contact_slice().unwrap_or(&[]).to_vec(),
+                        contacts: rec
+                            .request
+                            .contact_slice()
+                            .unwrap_or(&[])
+                            .iter()
+                            .map(|c| c.wire())
+                            .collect(),
                         object_size: rec.request.object_size,
                         pose,
                         last_scene_ns: 0,
@@ -651,10 +641,10 @@ impl WriterState {
             _ => {}
         }
         if ok
-            && rec.request.flags & msg::FLAG_POSE != 0
+            && rec.request.flags & wire::FLAG_POSE != 0
             && let Some(s) = self.sessions.get_mut(&rec.response.session)
         {
-            s.pose = foxglove::normalised(rec.request.pose);
+            s.pose = scene::normalised(rec.request.pose);
         }
     }
 
@@ -667,7 +657,7 @@ impl WriterState {
                 Err((_, e)) => self.fail(&e),
             }
         }
-        let req = log_request(rec, &self.cfg);
+        let req = log_request(rec, &self.limits);
         self.track(rec, &req);
         let messages = self.encode(rec, &req);
         if self.file.is_none() {
@@ -700,12 +690,12 @@ impl WriterState {
         let resp = log_response(rec);
         let mut out = Vec::with_capacity(4);
         out.push(Encoded {
-            topic: LiveTopic::Request,
+            topic: Topic::Request,
             t_ns: rec.t_ns,
             data: serde_json::to_vec(req).expect("serializes"),
         });
         out.push(Encoded {
-            topic: LiveTopic::Response,
+            topic: Topic::Response,
             t_ns: rec.t_ns + rec.handle_ns,
             data: serde_json::to_vec(&resp).expect("serializes"),
         });
@@ -719,14 +709,14 @@ impl WriterState {
                 s.last_scene_ns = rec.t_ns;
                 let session = rec.response.session;
                 out.push(Encoded {
-                    topic: LiveTopic::Transform,
+                    topic: Topic::Transform,
                     t_ns: rec.t_ns,
-                    data: foxglove::transform(session, rec.t_ns, s.pose),
+                    data: scene::transform(session, rec.t_ns, s.pose),
                 });
                 out.push(Encoded {
-                    topic: LiveTopic::Scene,
+                    topic: Topic::Scene,
                     t_ns: rec.t_ns,
-                    data: foxglove::scene(
+                    data: scene::scene(
                         session,
                         rec.t_ns,
                         &s.contacts,
@@ -742,13 +732,7 @@ impl WriterState {
     fn try_write(&mut self, messages: &[Encoded]) -> Result<(), LogError> {
         let f = self.file.as_mut().expect("file open");
         for m in messages {
-            let channel = match m.topic {
-                LiveTopic::Request => f.ch_request,
-                LiveTopic::Response => f.ch_response,
-                LiveTopic::Transform => f.ch_tf,
-                LiveTopic::Scene => f.ch_scene,
-            };
-            f.write(channel, m.t_ns, &m.data)?;
+            f.write(m.topic, m.t_ns, &m.data)?;
         }
         Ok(())
     }

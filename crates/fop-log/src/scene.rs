@@ -14,7 +14,7 @@ use foxglove::messages::{
     SceneUpdate, SpherePrimitive, Timestamp, Vector3,
 };
 
-use crate::msg::ContactMsg;
+use crate::wire::WireContact;
 
 /// Arrow length per newton of contact force, in metres.
 pub const ARROW_M_PER_N: f64 = 0.01;
@@ -97,7 +97,7 @@ pub fn quat_x_to(d: [f64; 3]) -> [f64; 4] {
 pub fn normalised(pose: [f64; 7]) -> [f64; 7] {
     let n = (pose[3] * pose[3] + pose[4] * pose[4] + pose[5] * pose[5] + pose[6] * pose[6]).sqrt();
     if !(n.is_finite() && n > 0.0) {
-        return crate::msg::IDENTITY_POSE;
+        return crate::wire::IDENTITY_POSE;
     }
     [
         pose[0],
@@ -125,7 +125,7 @@ pub fn transform(session: u64, t_ns: u64, pose: [f64; 7]) -> Vec<u8> {
 
 /// Centre and extents of the drawn object: `object_size` about the frame origin if given,
 /// else the bounding box of the contacts.
-pub fn object_box(contacts: &[ContactMsg], object_size: [f64; 3]) -> ([f64; 3], [f64; 3]) {
+pub fn object_box(contacts: &[WireContact], object_size: [f64; 3]) -> ([f64; 3], [f64; 3]) {
     if object_size.iter().any(|&v| v > 0.0) {
         return ([0.0; 3], object_size.map(|v| v.max(MIN_BOX)));
     }
@@ -151,7 +151,7 @@ pub fn object_box(contacts: &[ContactMsg], object_size: [f64; 3]) -> ([f64; 3], 
 pub fn scene(
     session: u64,
     t_ns: u64,
-    contacts: &[ContactMsg],
+    contacts: &[WireContact],
     forces: &[[f64; 6]],
     object_size: [f64; 3],
 ) -> Vec<u8> {
@@ -258,11 +258,11 @@ mod tests {
 
     #[test]
     fn scene_is_in_the_object_frame_and_draws_the_object() {
-        let c = ContactMsg {
+        let c = WireContact {
             position: [0.04, 0.0, 0.0],
             normal: [-1.0, 0.0, 0.0],
             mu: 0.5,
-            ..ContactMsg::default()
+            ..WireContact::default()
         };
         let bytes = scene(
             7,
@@ -288,9 +288,9 @@ mod tests {
 
     #[test]
     fn bounding_box_of_contacts_when_no_size() {
-        let at = |p| ContactMsg {
+        let at = |p| WireContact {
             position: p,
-            ..ContactMsg::default()
+            ..WireContact::default()
         };
         let (c, s) = object_box(&[at([0.04, 0.0, 0.0]), at([-0.04, 0.02, 0.0])], [0.0; 3]);
         assert_eq!(c, [0.0, 0.01, 0.0]);

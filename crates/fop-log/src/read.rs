@@ -24,7 +24,7 @@ use std::collections::HashMap;
 use std::io::Read;
 use std::path::Path;
 
-use super::LogError;
+use crate::LogError;
 
 /// The MCAP magic, at the start and the end of a file.
 const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
@@ -417,6 +417,34 @@ pub fn read_log(path: &Path, topics: &[&str]) -> Result<LogRead, LogError> {
         offset,
         problem,
     })
+}
+
+/// How much of a file [`is_fopd_log`] reads: the writer puts its channels in the first
+/// chunk, well within this.
+const PROBE_BYTES: u64 = 4 * 1024 * 1024;
+
+/// True if `path` is an fopd log: an MCAP file whose first records (its first
+/// [`PROBE_BYTES`], chunks decompressed and checked) define the `/fopd/request` channel. A
+/// ROS 2 bag exported from a log is not one.
+pub fn is_fopd_log(path: &Path) -> bool {
+    use std::io::Read as _;
+    let Ok(f) = std::fs::File::open(path) else {
+        return false;
+    };
+    let mut data = Vec::new();
+    if f.take(PROBE_BYTES).read_to_end(&mut data).is_err() {
+        return false;
+    }
+    let wanted = [crate::TOPIC_REQUEST];
+    let mut w = Walker {
+        wanted: &wanted,
+        channels: HashMap::new(),
+        messages: vec![Vec::new(); 1],
+        last_good_ns: None,
+    };
+    // The probe usually ends inside the file: a cut, which is fine here.
+    let _ = w.walk(&data);
+    w.channels.values().any(|c| *c == Some(0))
 }
 
 /// Reads every message of one topic; the flag is true if the file is complete.

@@ -1,22 +1,22 @@
-//! `fop replay --export csv|jsonl|ros2`: a real log (a daemon in this process, two real
-//! iceoryx2 clients: the demo hand with poses, and a soft two-finger pinch whose last wrench
-//! is a twist it cannot hold), exported through the real `fop` binary, read back here (CSV
-//! and JSON Lines parsed, the bag with the `mcap` crate and CDR decoded with the `cdr`
-//! crate) and compared value for value with the log.
+//! The exports (`fop replay --export csv|jsonl|ros2`): a real log (a daemon in this process,
+//! two real iceoryx2 clients: the demo hand with poses, and a soft two-finger pinch whose
+//! last wrench is a twist it cannot hold), exported through the replay as `fop replay` does,
+//! read back here (CSV and JSON Lines parsed, the bag with the `mcap` crate and CDR decoded)
+//! and compared value for value with the log. (`fop-cli`'s `cli_replay` runs the binary on
+//! logs of its own: exit codes, refusals, `--force`.)
 //!
 //! With `FOP_CHECK_PYTHON` set to a Python that has `rosbags`, `mcap` and
 //! `mcap-ros2-support` (`.ci/run` and `scripts/export-test.sh` make one), the same files are
 //! also checked by `scripts/check_export.py` with both Python ROS 2 readers.
 
-mod common;
-
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use common::{code, stderr};
-use fopd::export::ros2_msgs::{MarkerArray, TfMessage, WrenchStamped, decode};
-use fopd::log::{LogRequest, LogResponse, TOPIC_REQUEST, TOPIC_RESPONSE, read_log};
+use fop_log::export::ros2_msgs::{MarkerArray, TfMessage, WrenchStamped, decode};
+use fop_log::export::{ExportFormat, Exporter};
+use fop_log::replay::{ReplayOptions, replay_files_with};
+use fop_log::{LogRequest, LogResponse, TOPIC_REQUEST, TOPIC_RESPONSE, read_log};
 use fopd::{Client, ClientOptions, Config, Daemon, ServerMode, WaitMode};
 
 const DEMO_SOLVES: usize = 120;
@@ -36,7 +36,7 @@ pub fn rich_log(dir: &Path) -> PathBuf {
         .duration_since(std::time::UNIX_EPOCH)
         .unwrap()
         .subsec_nanos();
-    let service = format!("fop-cli-test/export-{}-{nonce}", std::process::id());
+    let service = format!("fop-log-test/export-{}-{nonce}", std::process::id());
     let mut d = Daemon::new(Config {
         service: service.clone(),
         mode: ServerMode::Event,
@@ -104,7 +104,7 @@ pub fn rich_log(dir: &Path) -> PathBuf {
     log.files[0].clone()
 }
 
-/// The logged solves (see `fopd::export`), in log order.
+/// The logged solves (see `fop_log::export`), in log order.
 fn logged_solves(path: &Path) -> Vec<(LogRequest, LogResponse)> {
     let read = read_log(path, &[TOPIC_REQUEST, TOPIC_RESPONSE]).unwrap();
     let reqs: Vec<LogRequest> = read.messages[0]
@@ -119,25 +119,25 @@ fn logged_solves(path: &Path) -> Vec<(LogRequest, LogResponse)> {
     reqs.into_iter()
         .filter_map(|q| {
             let r = resps.get(&q.id)?.clone();
-            fopd::export::as_solve(&q, Some(&r))?;
+            fop_log::export::as_solve(&q, Some(&r))?;
             Some((q, r))
         })
         .collect()
 }
 
+/// Exports `log` to `out` as `fop replay --export FORMAT OUT LOG` does.
 fn export(format: &str, out: &Path, log: &Path) {
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_fop"))
-        .args(["replay", "--export", format])
-        .arg(out)
-        .arg(log)
-        .output()
-        .unwrap();
-    assert_eq!(code(&o), 0, "{format}: {}", stderr(&o));
-    assert!(stderr(&o).contains("exported"), "{}", stderr(&o));
+    let f = ExportFormat::from_name(format).unwrap();
+    let logs = [log.to_path_buf()];
+    let mut x = Exporter::create(f, out, &logs, false).unwrap();
+    let report = replay_files_with(&logs, &ReplayOptions::default(), Some(&mut x)).unwrap();
+    assert_eq!(report.mismatches, 0, "{:?}", report.mismatch_list);
+    let summary = x.finish().unwrap();
+    assert_eq!(summary.path, out);
 }
 
 fn held(r: &LogResponse) -> Vec<[f64; 6]> {
-    fopd::export::held_forces(r)
+    fop_log::export::held_forces(r)
 }
 
 fn same(a: f64, b: f64) -> bool {
@@ -265,7 +265,7 @@ fn check_bag(path: &Path, solves: &[(LogRequest, LogResponse)]) {
 
 #[test]
 fn exports_hold_the_logged_values() {
-    let dir = std::env::temp_dir().join(format!("fop-cli-export-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("fop-log-export-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let log = rich_log(&dir.join("log"));
@@ -295,29 +295,9 @@ fn exports_hold_the_logged_values() {
                 .output()
                 .unwrap();
             eprintln!("{}", String::from_utf8_lossy(&o.stdout));
-            assert_eq!(code(&o), 0, "{}", stderr(&o));
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         }
         None => eprintln!("FOP_CHECK_PYTHON not set: the Python readers are run by .ci/run"),
     }
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-#[test]
-fn unknown_export_format_is_a_usage_error() {
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_fop"))
-        .args([
-            "replay",
-            "--export",
-            "xls",
-            "/tmp/never-written",
-            "/nonexistent.mcap",
-        ])
-        .output()
-        .unwrap();
-    assert_eq!(code(&o), 2);
-    assert!(
-        stderr(&o).contains("unknown export format"),
-        "{}",
-        stderr(&o)
-    );
 }

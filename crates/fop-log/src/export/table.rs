@@ -35,7 +35,8 @@ use std::path::{Path, PathBuf};
 use serde_json::{Map, Value};
 
 use super::{ExportError, ExportSummary, as_solve, io_error};
-use crate::log::{LogRequest, LogResponse};
+use crate::output::AtomicFile;
+use crate::record::{LogRequest, LogResponse};
 
 /// The fixed columns before the per-contact ones.
 pub const FIXED_COLUMNS: [&str; 19] = [
@@ -129,6 +130,7 @@ fn json_num(v: f64) -> Value {
 /// A CSV or JSON Lines export in progress.
 pub struct TableExport {
     path: PathBuf,
+    guard: AtomicFile,
     out: BufWriter<File>,
     csv: bool,
     rows: Vec<Row>,
@@ -137,11 +139,12 @@ pub struct TableExport {
 }
 
 impl TableExport {
-    /// Creates the file; `csv` selects CSV, else JSON Lines.
+    /// Creates the temporary file beside `path`; `csv` selects CSV, else JSON Lines.
     pub fn create(path: &Path, csv: bool) -> Result<TableExport, ExportError> {
-        let file = File::create(path).map_err(io_error(path))?;
+        let (guard, file) = AtomicFile::create(path)?;
         Ok(TableExport {
             path: path.to_path_buf(),
+            guard,
             out: BufWriter::new(file),
             csv,
             rows: Vec::new(),
@@ -180,6 +183,8 @@ impl TableExport {
             .get_ref()
             .sync_all()
             .map_err(io_error(&self.path))?;
+        drop(self.out);
+        self.guard.commit()?;
         Ok(ExportSummary {
             path: self.path,
             solves: self.solves,

@@ -14,6 +14,11 @@
 //! | `csv` | one row per solve, a header of named columns ([`table`]) |
 //! | `jsonl` | one JSON object per solve with the same names ([`table`]) |
 //! | `ros2` | a ROS 2 MCAP bag: profile `ros2`, `ros2msg` schemas, CDR messages ([`ros2`]) |
+//!
+//! An export never destroys data ([`crate::output`]): [`Exporter::create`] refuses an output
+//! that is one of the inputs or an existing fopd log (unless forced), writes a temporary
+//! file beside it, and [`Exporter::finish`] renames that over the output only once it is
+//! complete and synced. A failed or abandoned export leaves the output as it was.
 
 pub mod ros2;
 pub mod ros2_msgs;
@@ -21,7 +26,8 @@ pub mod table;
 
 use std::path::{Path, PathBuf};
 
-use crate::log::{LogRequest, LogResponse};
+use crate::output::{OutputError, check_output};
+use crate::record::{LogRequest, LogResponse};
 
 /// What to write.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -57,6 +63,9 @@ pub enum ExportError {
         /// Cause.
         source: std::io::Error,
     },
+    /// The output was refused or could not be created or moved into place.
+    #[error("export: {0}")]
+    Output(#[from] OutputError),
     /// Writing the MCAP bag failed.
     #[error("export to {path}: {source}")]
     Mcap {
@@ -116,8 +125,16 @@ pub enum Exporter {
 }
 
 impl Exporter {
-    /// Creates the output file.
-    pub fn create(format: ExportFormat, path: &Path) -> Result<Exporter, ExportError> {
+    /// Starts an export to `path` of the logs `inputs`: checks that `path` is neither one of
+    /// them nor an existing fopd log (unless `force`), then creates the temporary file it
+    /// writes (see the module docs).
+    pub fn create(
+        format: ExportFormat,
+        path: &Path,
+        inputs: &[PathBuf],
+        force: bool,
+    ) -> Result<Exporter, ExportError> {
+        check_output(path, inputs, force)?;
         Ok(match format {
             ExportFormat::Csv => Exporter::Table(table::TableExport::create(path, true)?),
             ExportFormat::Jsonl => Exporter::Table(table::TableExport::create(path, false)?),
@@ -133,7 +150,7 @@ impl Exporter {
         }
     }
 
-    /// Writes everything out and closes the file.
+    /// Writes everything out, syncs it and moves it into place.
     pub fn finish(self) -> Result<ExportSummary, ExportError> {
         match self {
             Exporter::Table(t) => t.finish(),

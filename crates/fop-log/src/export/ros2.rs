@@ -27,8 +27,9 @@ use super::ros2_msgs::{
     tf_message_schema, wrench_stamped_schema,
 };
 use super::{ExportError, ExportSummary, as_solve};
-use crate::log::foxglove::{ARROW_M_PER_N, normalised, object_frame};
-use crate::log::{LogRequest, LogResponse};
+use crate::output::AtomicFile;
+use crate::record::{LogRequest, LogResponse};
+use crate::scene::{ARROW_M_PER_N, normalised, object_frame};
 
 /// Type name of the wrench topics.
 pub const WRENCH_STAMPED: &str = "geometry_msgs/msg/WrenchStamped";
@@ -67,6 +68,7 @@ struct SessionState {
 /// A ROS 2 bag being written.
 pub struct Ros2Export {
     path: PathBuf,
+    guard: AtomicFile,
     writer: mcap::Writer<BufWriter<File>>,
     schema_wrench: u16,
     schema_markers: u16,
@@ -85,7 +87,7 @@ impl Ros2Export {
             path: path.to_path_buf(),
             source,
         };
-        let file = File::create(path).map_err(super::io_error(path))?;
+        let (guard, file) = AtomicFile::create(path)?;
         let mut writer = mcap::WriteOptions::new()
             .profile("ros2")
             .compression(Some(mcap::Compression::Zstd))
@@ -106,6 +108,7 @@ impl Ros2Export {
             .map_err(mcap_err)?;
         Ok(Ros2Export {
             path: path.to_path_buf(),
+            guard,
             writer,
             schema_wrench,
             schema_markers,
@@ -211,8 +214,8 @@ impl Ros2Export {
         &mut self,
         session: u64,
         t_ns: u64,
-        g: &crate::log::LogGrasp,
-        pose: Option<[crate::log::Num; 7]>,
+        g: &crate::record::LogGrasp,
+        pose: Option<[crate::record::Num; 7]>,
     ) -> Result<(), ExportError> {
         let positions: Vec<[f64; 3]> = g.contacts.iter().map(|c| c.position.map(|n| n.0)).collect();
         let stamp = Time::from_ns(t_ns);
@@ -239,7 +242,7 @@ impl Ros2Export {
                 drawn: 0,
             },
         );
-        let pose = pose.map_or(crate::msg::IDENTITY_POSE, |p| p.map(|n| n.0));
+        let pose = pose.map_or(crate::wire::IDENTITY_POSE, |p| p.map(|n| n.0));
         self.pose(session, t_ns, pose)
     }
 
@@ -327,12 +330,21 @@ impl Ros2Export {
         Ok(())
     }
 
-    /// Finishes the bag (summary, indexes) and closes the file.
+    /// Finishes the bag (summary, indexes), syncs it and moves it into place.
     pub fn finish(mut self) -> Result<ExportSummary, ExportError> {
         let r = self.writer.finish();
         r.map_err(self.mcap_err())?;
+        let io = super::io_error(&self.path);
+        let file = self
+            .writer
+            .into_inner()
+            .into_inner()
+            .map_err(|e| io(e.into_error()))?;
+        file.sync_all().map_err(io)?;
+        drop(file);
+        self.guard.commit()?;
         Ok(ExportSummary {
-            path: self.path.clone(),
+            path: self.path,
             solves: self.solves,
             messages: self.messages,
         })

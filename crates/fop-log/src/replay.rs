@@ -1,12 +1,16 @@
 //! `fop replay`: re-solve every request of an fopd MCAP log with the current library.
 //!
 //! Requests are replayed in log order with one solver per session, exactly as the daemon
-//! did (register builds a solver and solves once; each solve sets the wrench and solves
-//! warm-started), so the same library gives the same answers. Reported: every difference in
-//! protocol outcome or solver status, and every value difference beyond the tolerance, plus
-//! the distributions of Newton steps and solve time, logged versus replayed.
+//! did: every request goes through the daemon's own validation ([`crate::check`]), a
+//! register builds its solver and solves once, each solve sets the wrench and solves
+//! warm-started, so the same library gives the same answers. A request the daemon rejected
+//! is rejected again, and must be rejected with the same code, field and contact; answers
+//! that depend on the daemon's state then (an unknown session, a full server) are counted as
+//! protocol-only. Reported: every difference in protocol outcome, rejected field or solver
+//! status, and every value difference beyond the tolerance, plus the distributions of Newton
+//! steps and solve time, logged versus replayed.
 //!
-//! Files are read with [`crate::log::read`], which checks every length and CRC: each file is
+//! Files are read with [`crate::read`], which checks every length and CRC: each file is
 //! reported as complete, in progress, cut off (with the time of the last good record) or
 //! corrupt (with the byte offset), and only its intact part is replayed.
 //!
@@ -19,11 +23,12 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::demo::Percentiles;
-use crate::log::read::format_utc;
-use crate::log::{
-    FileState, LogError, LogRequest, LogResponse, TOPIC_REQUEST, TOPIC_RESPONSE, read_log,
-};
+use crate::check::{Accepted, Rejection, check_request};
+use crate::read::{FileState, format_utc, read_log};
+use crate::record::{LogRequest, LogResponse};
+use crate::stats::Percentiles;
+use crate::wire::Code;
+use crate::{LogError, TOPIC_REQUEST, TOPIC_RESPONSE};
 
 /// Replay settings.
 #[derive(Clone, Debug)]
@@ -35,6 +40,19 @@ pub struct ReplayOptions {
     pub abs_tol: f64,
     /// How many mismatches to list in full.
     pub max_listed: usize,
+}
+
+impl ReplayOptions {
+    /// Checks the tolerances: finite and non-negative (a NaN tolerance would pass every
+    /// difference).
+    pub fn validate(&self) -> Result<(), String> {
+        for (name, v) in [("rel_tol", self.rel_tol), ("abs_tol", self.abs_tol)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("{name}: must be a finite number >= 0, got {v}"));
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Default for ReplayOptions {
@@ -123,6 +141,9 @@ pub struct ReplayReport {
 /// Replay failure.
 #[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
+    /// The options are out of range.
+    #[error("replay options: {0}")]
+    Options(String),
     /// Reading the file failed.
     #[error(transparent)]
     Log(#[from] LogError),
@@ -197,148 +218,132 @@ impl Replayer {
         }
     }
 
-    /// Compares a fresh solve (or setup error) against the logged response.
-    fn compare(
-        &mut self,
-        q: &LogRequest,
-        r: &LogResponse,
-        new: Result<(fop::Solution, f64), fop::SetupError>,
-    ) {
+    /// Compares a rejection of the replay with the logged response: the same code, the same
+    /// field, the same contact.
+    fn compare_rejection(&mut self, q: &LogRequest, r: &LogResponse, rej: &Rejection) {
         self.report.compared += 1;
-        match new {
-            Err(e) => {
-                if r.code != "invalid" {
+        let replayed = format!("{}: {rej}", rej.code.name());
+        if r.code != rej.code.name() {
+            self.mismatch(q, "code", outcome(&r.code, &r.status, r.value.0), replayed);
+            return;
+        }
+        let (field, contact) = r
+            .error
+            .as_ref()
+            .map_or((None, None), |e| (e.field.as_deref(), e.contact));
+        let logged = || {
+            format!(
+                "{}: {}",
+                r.code,
+                r.error.as_ref().map_or("", |e| e.message.as_str())
+            )
+        };
+        if field != rej.field_name() {
+            self.mismatch(q, "error field", logged(), replayed);
+        } else if contact != rej.contact.map(|c| c as i64) {
+            self.mismatch(q, "error contact", logged(), replayed);
+        }
+    }
+
+    /// Compares a fresh solve with the logged response.
+    fn compare_solution(&mut self, q: &LogRequest, r: &LogResponse, sol: &fop::Solution, us: f64) {
+        self.report.compared += 1;
+        self.steps_logged.push(f64::from(r.newton_steps));
+        self.steps_new.push(f64::from(sol.steps.total()));
+        *self
+            .report
+            .newton_steps_histogram
+            .entry(sol.steps.total())
+            .or_default() += 1;
+        self.us_logged.push(r.solve_ns as f64 / 1e3);
+        self.us_new.push(us);
+        let new_out = outcome("ok", sol.status.name(), sol.value);
+        if r.code != "ok" {
+            self.mismatch(q, "code", outcome(&r.code, &r.status, r.value.0), new_out);
+        } else if r.status != sol.status.name() {
+            self.mismatch(q, "status", outcome(&r.code, &r.status, r.value.0), new_out);
+        } else if sol.status.has_feasible_forces() || sol.value.is_finite() {
+            let (a, b) = (r.value.0, sol.value);
+            let tol = self.opts.rel_tol * a.abs().max(b.abs()) + self.opts.abs_tol;
+            if !((a - b).abs() <= tol || (a == b)) {
+                self.mismatch(q, "value", outcome(&r.code, &r.status, a), new_out);
+            }
+        }
+    }
+
+    /// A registration repeated at the start of a rotated file: its solver is only needed
+    /// when this file is replayed on its own.
+    fn carried_over(&mut self, q: &LogRequest) {
+        if q.kind != "register" || self.sessions.contains_key(&q.session) {
+            return;
+        }
+        if let Some((fields, contacts, limits)) = q.fields()
+            && let Ok(Accepted::Register(s)) = check_request(&fields, &contacts, &limits)
+        {
+            self.sessions.insert(q.session, *s);
+        }
+    }
+
+    fn request(&mut self, q: &LogRequest, r: Option<&LogResponse>) {
+        let Some(r) = r else {
+            self.report.unreplayable += 1;
+            return;
+        };
+        if Code::from_name(&r.code).is_none_or(Code::depends_on_state) {
+            // What the daemon's sessions and slots were then: nothing to re-check.
+            if q.kind == "unregister" {
+                self.sessions.remove(&q.session);
+            }
+            self.report.protocol_only += 1;
+            return;
+        }
+        let Some((fields, contacts, limits)) = q.fields() else {
+            self.report.unreplayable += 1;
+            return;
+        };
+        match check_request(&fields, &contacts, &limits) {
+            Err(rej) => self.compare_rejection(q, r, &rej),
+            Ok(Accepted::Register(mut solver)) => {
+                let t = Instant::now();
+                let sol = solver.solve().clone();
+                let us = t.elapsed().as_secs_f64() * 1e6;
+                self.compare_solution(q, r, &sol, us);
+                if r.code == "ok" {
+                    self.sessions.insert(r.session, *solver);
+                }
+            }
+            Ok(Accepted::Solve) => {
+                let Some(mut solver) = self.sessions.remove(&q.session) else {
+                    self.report.unreplayable += 1;
+                    return;
+                };
+                match solver.set_wrench(fields.wrench) {
+                    Err(e) => self.compare_rejection(q, r, &Rejection::setup(e)),
+                    Ok(()) => {
+                        let t = Instant::now();
+                        let sol = solver.solve().clone();
+                        let us = t.elapsed().as_secs_f64() * 1e6;
+                        self.compare_solution(q, r, &sol, us);
+                    }
+                }
+                self.sessions.insert(q.session, solver);
+            }
+            Ok(Accepted::Unregister) => {
+                self.sessions.remove(&q.session);
+                if r.code == "ok" {
+                    self.report.protocol_only += 1;
+                } else {
+                    self.report.compared += 1;
                     self.mismatch(
                         q,
                         "code",
                         outcome(&r.code, &r.status, r.value.0),
-                        format!("invalid: {e}"),
-                    );
-                } else if r.error.as_ref().and_then(|x| x.field.as_deref()) != Some(e.field.name())
-                {
-                    self.mismatch(
-                        q,
-                        "error field",
-                        format!("{:?}", r.error.as_ref().map(|x| &x.message)),
-                        e.to_string(),
+                        "ok".to_string(),
                     );
                 }
             }
-            Ok((sol, us)) => {
-                self.steps_logged.push(f64::from(r.newton_steps));
-                self.steps_new.push(f64::from(sol.steps.total()));
-                *self
-                    .report
-                    .newton_steps_histogram
-                    .entry(sol.steps.total())
-                    .or_default() += 1;
-                self.us_logged.push(r.solve_ns as f64 / 1e3);
-                self.us_new.push(us);
-                let new_out = outcome("ok", sol.status.name(), sol.value);
-                if r.code != "ok" {
-                    self.mismatch(q, "code", outcome(&r.code, &r.status, r.value.0), new_out);
-                } else if r.status != sol.status.name() {
-                    self.mismatch(q, "status", outcome(&r.code, &r.status, r.value.0), new_out);
-                } else if sol.status.has_feasible_forces() || sol.value.is_finite() {
-                    let (a, b) = (r.value.0, sol.value);
-                    let tol = self.opts.rel_tol * a.abs().max(b.abs()) + self.opts.abs_tol;
-                    if !((a - b).abs() <= tol || (a == b)) {
-                        self.mismatch(q, "value", outcome(&r.code, &r.status, a), new_out);
-                    }
-                }
-            }
         }
     }
-
-    fn register(&mut self, q: &LogRequest, r: Option<&LogResponse>) {
-        let Some(g) = &q.grasp else {
-            self.report.unreplayable += 1;
-            return;
-        };
-        if q.carried_over {
-            // A registration repeated at the start of a rotated file: only needed when this
-            // file is replayed on its own.
-            let Some(session) = Some(q.session).filter(|s| !self.sessions.contains_key(s)) else {
-                return;
-            };
-            if let Ok(s) = build(g, q) {
-                self.sessions.insert(session, s);
-            }
-            return;
-        }
-        let Some(r) = r else {
-            self.report.unreplayable += 1;
-            return;
-        };
-        if !matches!(r.code.as_str(), "ok" | "invalid") {
-            self.report.protocol_only += 1;
-            return;
-        }
-        let built = build(g, q);
-        match built {
-            Err(e) => self.compare(q, r, Err(e)),
-            Ok(mut solver) => {
-                let t = Instant::now();
-                let sol = solver.solve().clone();
-                let us = t.elapsed().as_secs_f64() * 1e6;
-                self.compare(q, r, Ok((sol, us)));
-                if r.code == "ok" {
-                    self.sessions.insert(r.session, solver);
-                }
-            }
-        }
-    }
-
-    fn solve(&mut self, q: &LogRequest, r: Option<&LogResponse>) {
-        let Some(r) = r else {
-            self.report.unreplayable += 1;
-            return;
-        };
-        if !matches!(r.code.as_str(), "ok" | "invalid") {
-            self.report.protocol_only += 1;
-            return;
-        }
-        let Some(mut solver) = self.sessions.remove(&q.session) else {
-            self.report.unreplayable += 1;
-            return;
-        };
-        let w = q.wrench.map(|n| n.0);
-        let res = match solver.set_wrench(w) {
-            Err(e) => Err(e),
-            Ok(()) => {
-                let t = Instant::now();
-                let sol = solver.solve().clone();
-                Ok((sol, t.elapsed().as_secs_f64() * 1e6))
-            }
-        };
-        self.compare(q, r, res);
-        self.sessions.insert(q.session, solver);
-    }
-}
-
-/// The library problem and settings of a logged grasp (`q.wrench` is the register wrench).
-fn build(g: &crate::log::LogGrasp, q: &LogRequest) -> Result<fop::Solver, fop::SetupError> {
-    let objective = fop::Objective::from_name(&g.objective).ok_or(fop::SetupError {
-        contact: None,
-        field: fop::Field::Setting,
-        reason: "unknown objective",
-    })?;
-    let problem = fop::Problem {
-        contacts: g.contacts.iter().map(|c| c.to_contact()).collect(),
-        wrench: q.wrench.map(|n| n.0),
-        objective,
-    };
-    let s = &g.settings;
-    let settings = fop::Settings {
-        rel_tol: s.rel_tol.0,
-        abs_tol: s.abs_tol.0,
-        max_newton_steps: s.max_newton_steps,
-        warm_start: s.warm_start,
-        upper_target: s.upper_target.map(|n| n.0),
-        lower_target: s.lower_target.map(|n| n.0),
-        ..fop::Settings::default()
-    };
-    fop::Solver::new(&problem, settings)
 }
 
 /// Replays the files in order (rotated files of one run: pass them oldest first).
@@ -347,12 +352,14 @@ pub fn replay_files(paths: &[PathBuf], opts: &ReplayOptions) -> Result<ReplayRep
 }
 
 /// Like [`replay_files`], and hands every logged request with its logged response to
-/// `export` in log order (the exporter picks the solves; see [`crate::export`]).
+/// `export` in log order (the exporter picks the solves; see [`crate::export`]). The
+/// options must pass [`ReplayOptions::validate`].
 pub fn replay_files_with(
     paths: &[PathBuf],
     opts: &ReplayOptions,
     mut export: Option<&mut crate::export::Exporter>,
 ) -> Result<ReplayReport, ReplayError> {
+    opts.validate().map_err(ReplayError::Options)?;
     let mut rp = Replayer {
         opts: opts.clone(),
         sessions: HashMap::new(),
@@ -401,17 +408,11 @@ pub fn replay_files_with(
             if let Some(x) = export.as_deref_mut() {
                 x.record(q, r)?;
             }
-            if !q.carried_over {
+            if q.carried_over {
+                rp.carried_over(q);
+            } else {
                 rp.report.requests += 1;
-            }
-            match q.kind.as_str() {
-                "register" => rp.register(q, r),
-                "solve" => rp.solve(q, r),
-                "unregister" => {
-                    rp.sessions.remove(&q.session);
-                    rp.report.protocol_only += 1;
-                }
-                _ => rp.report.protocol_only += 1,
+                rp.request(q, r);
             }
         }
         rp.report.files.push(path.clone());
