@@ -51,6 +51,16 @@ pub fn positive_f64(s: &str) -> Result<f64, String> {
     }
 }
 
+/// clap parser for a finite number >= 0.
+pub fn non_negative_f64(s: &str) -> Result<f64, String> {
+    let x: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if x.is_finite() && x >= 0.0 {
+        Ok(x)
+    } else {
+        Err(format!("must be a finite number >= 0, got {s}"))
+    }
+}
+
 /// clap parser for a method name.
 pub fn method(s: &str) -> Result<fop::Method, String> {
     fop::Method::from_name(s)
@@ -68,17 +78,28 @@ pub fn objective(s: &str) -> Result<fop::Objective, String> {
     })
 }
 
-/// The whole text of `path`, or of standard input for `-`.
+/// The longest input the whole-file commands (`check`, `closure`, `worst-case`) read; `fop
+/// solve` streams and has no total limit.
+pub const MAX_INPUT_BYTES: u64 = 256 << 20;
+
+/// The whole text of `path`, or of standard input for `-`, at most [`MAX_INPUT_BYTES`].
 pub fn read_input(path: &str) -> Result<String, String> {
-    let bytes = if path == "-" {
-        let mut buf = Vec::new();
+    let mut bytes = Vec::new();
+    let read = if path == "-" {
         io::stdin()
-            .read_to_end(&mut buf)
-            .map_err(|e| format!("standard input: {e}"))?;
-        buf
+            .take(MAX_INPUT_BYTES + 1)
+            .read_to_end(&mut bytes)
     } else {
-        std::fs::read(path).map_err(|e| format!("{path}: {e}"))?
+        std::fs::File::open(path).and_then(|f| f.take(MAX_INPUT_BYTES + 1).read_to_end(&mut bytes))
     };
+    read.map_err(|e| format!("{}: {e}", display_name(path)))?;
+    if bytes.len() as u64 > MAX_INPUT_BYTES {
+        return Err(format!(
+            "{}: longer than {} MB (split it, or stream it through `fop solve`)",
+            display_name(path),
+            MAX_INPUT_BYTES >> 20
+        ));
+    }
     String::from_utf8(bytes).map_err(|e| {
         format!(
             "{}: not UTF-8 text (invalid byte at offset {})",

@@ -6,6 +6,11 @@
 //! workspace it reuses ([`fop::Solver::load`]), and the main thread writes the results in
 //! input order. At most [`IN_FLIGHT_PER_WORKER`] batches per worker are read ahead. A
 //! single (pretty-printed) JSON document is read whole and solved directly.
+//!
+//! Memory stays bounded on any input: a line longer than [`MAX_LINE_BYTES`] (16 MB) is
+//! answered at once with the error record `line N: longer than 16 MB` and skipped up to its
+//! end without being kept, and the next line is read as usual; a single document longer than
+//! [`MAX_DOCUMENT_BYTES`] (64 MB) is refused (exit 2).
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -39,6 +44,12 @@ pub struct Args {
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub threads: Option<u32>,
 }
+
+/// Longest accepted input line. A problem line is about 200 bytes per contact, so this is
+/// far beyond any grasp; a longer line is an error record, not a reason to exhaust memory.
+pub const MAX_LINE_BYTES: usize = 16 * 1024 * 1024;
+/// Longest accepted single (multi-line) JSON document.
+pub const MAX_DOCUMENT_BYTES: u64 = 64 * 1024 * 1024;
 
 /// Lines per batch: large enough that handing batches around costs nothing next to solving
 /// them, small enough that the first results are out within milliseconds.
@@ -165,17 +176,80 @@ fn open(path: &str) -> Result<(Input, Option<u64>), String> {
     Ok((BufReader::with_capacity(1 << 20, f), len))
 }
 
-/// Reads the next line (without its line ending) into `buf`; its length in bytes, 0 at the
-/// end of the input.
-fn next_line(input: &mut dyn BufRead, buf: &mut Vec<u8>, name: &str) -> Result<usize, String> {
+/// One line read by [`next_line`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Line {
+    /// The end of the input.
+    End,
+    /// A line of this many input bytes (line ending included), its text in the buffer.
+    Text(usize),
+    /// A line longer than [`MAX_LINE_BYTES`], skipped to its end; this many input bytes.
+    TooLong(u64),
+}
+
+/// Reads the next line (without its line ending) into `buf`, keeping at most
+/// [`MAX_LINE_BYTES`] of it: a longer line is read to its end (or the end of the input)
+/// without being kept. `too_long` is called as soon as a line exceeds the limit, before it is
+/// skipped (a line without end, such as `/dev/zero`, is reported at once).
+fn next_line(
+    input: &mut dyn BufRead,
+    buf: &mut Vec<u8>,
+    name: &str,
+    mut too_long: impl FnMut(),
+) -> Result<Line, String> {
     buf.clear();
-    let n = input
-        .read_until(b'\n', buf)
-        .map_err(|e| format!("{name}: {e}"))?;
+    let mut total: u64 = 0;
+    let mut skipping = false;
+    loop {
+        let avail = match input.fill_buf() {
+            Ok(a) => a,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(format!("{name}: {e}")),
+        };
+        if avail.is_empty() {
+            break;
+        }
+        let (take, done) = match avail.iter().position(|&b| b == b'\n') {
+            Some(i) => (i + 1, true),
+            None => (avail.len(), false),
+        };
+        if !skipping {
+            if buf.len() + take > MAX_LINE_BYTES + 2 {
+                skipping = true;
+                buf.clear();
+                too_long();
+            } else {
+                buf.extend_from_slice(&avail[..take]);
+            }
+        }
+        input.consume(take);
+        total += take as u64;
+        if done {
+            break;
+        }
+    }
+    if skipping {
+        return Ok(Line::TooLong(total));
+    }
+    if total == 0 {
+        return Ok(Line::End);
+    }
     while buf.last().is_some_and(|&b| b == b'\n' || b == b'\r') {
         buf.pop();
     }
-    Ok(n)
+    if buf.len() > MAX_LINE_BYTES {
+        buf.clear();
+        return Ok(Line::TooLong(total));
+    }
+    Ok(Line::Text(total as usize))
+}
+
+/// The message of a line over the limit.
+fn too_long_message(line: usize) -> String {
+    format!(
+        "line {line}: longer than {} MB",
+        MAX_LINE_BYTES / (1024 * 1024)
+    )
 }
 
 /// A line as text, or why it is not (for its error record).
@@ -288,18 +362,38 @@ pub fn run(args: Args) -> ExitCode {
     let mut buf = Vec::new();
     let mut line_no = 0;
     let mut skipped = 0u64;
+    // A first line over the limit makes the input JSON Lines; its error record is written at
+    // once (the line may never end).
+    let mut first_too_long = false;
     let first = loop {
-        let n = match next_line(&mut input, &mut buf, &name) {
-            Ok(n) => n,
+        let this_line = line_no + 1;
+        let n = match next_line(&mut input, &mut buf, &name, || {
+            first_too_long = true;
+            let message = too_long_message(this_line);
+            eprintln!("fop solve: {name}: {message}");
+            let record = SolveRecord::error(None, Some(this_line), message).to_json_line();
+            let mut stdout = io::stdout().lock();
+            let _ = write_line(&mut stdout, &record).and_then(|()| flush(&mut stdout));
+        }) {
+            Ok(Line::Text(n)) => n,
+            Ok(Line::End) if first_too_long => {
+                line_no += 1;
+                break None;
+            }
+            Ok(Line::End) => {
+                eprintln!("fop solve: {name}: no problem in the input");
+                return exit(EXIT_INPUT);
+            }
+            Ok(Line::TooLong(n)) => {
+                line_no += 1;
+                skipped += n;
+                break None;
+            }
             Err(e) => {
                 eprintln!("fop solve: {e}");
                 return exit(EXIT_INPUT);
             }
         };
-        if n == 0 {
-            eprintln!("fop solve: {name}: no problem in the input");
-            return exit(EXIT_INPUT);
-        }
         line_no += 1;
         skipped += n as u64;
         let text = match utf8(&buf, line_no) {
@@ -310,7 +404,7 @@ pub fn run(args: Args) -> ExitCode {
             }
         };
         if !text.trim().trim_start_matches('\u{feff}').is_empty() {
-            break text;
+            break Some(text);
         }
     };
     let settings = args.tolerances.settings();
@@ -318,12 +412,25 @@ pub fn run(args: Args) -> ExitCode {
     let stdout = io::stdout();
     let mut out = BufWriter::with_capacity(1 << 16, stdout.lock());
     let mut tally = Tally::default();
-    if !is_complete_json(&first) {
-        // One multi-line document: read it whole (its line numbers kept).
-        let mut text = "\n".repeat(line_no - 1) + &first + "\n";
+    if first_too_long {
+        tally.add(Outcome::BadInput);
+    }
+    if let Some(first) = first.as_ref()
+        && !is_complete_json(first)
+    {
+        // One multi-line document: read it whole (its line numbers kept), up to the limit.
+        let mut text = "\n".repeat(line_no - 1) + first + "\n";
         let mut rest = Vec::new();
-        if let Err(e) = input.read_to_end(&mut rest) {
+        let limit = MAX_DOCUMENT_BYTES.saturating_sub(text.len() as u64);
+        if let Err(e) = (&mut input).take(limit + 1).read_to_end(&mut rest) {
             eprintln!("fop solve: {name}: {e}");
+            return exit(EXIT_INPUT);
+        }
+        if rest.len() as u64 > limit {
+            eprintln!(
+                "fop solve: {name}: the document is longer than {} MB (put one problem per line: JSON Lines have no total limit)",
+                MAX_DOCUMENT_BYTES / (1024 * 1024)
+            );
             return exit(EXIT_INPUT);
         }
         match String::from_utf8(rest) {
@@ -404,7 +511,7 @@ pub fn run(args: Args) -> ExitCode {
 /// slow producer (a planner writing one problem at a time) gets each answer at once.
 fn read_batches(
     mut input: Input,
-    first: String,
+    first: Option<String>,
     first_line: usize,
     first_bytes: u64,
     name: &str,
@@ -412,7 +519,7 @@ fn read_batches(
 ) -> Result<(), String> {
     let mut batch = Batch {
         index: 0,
-        lines: vec![(first_line, Ok(first))],
+        lines: first.map(|f| (first_line, Ok(f))).into_iter().collect(),
         bytes: first_bytes,
     };
     let mut line_no = first_line;
@@ -430,10 +537,28 @@ fn read_batches(
                 return Ok(());
             }
         }
-        let n = next_line(&mut input, &mut buf, name)?;
-        if n == 0 {
-            break;
-        }
+        let this_line = line_no + 1;
+        // A line over the limit is answered before it is skipped: it may never end.
+        let read = next_line(&mut input, &mut buf, name, || {
+            batch
+                .lines
+                .push((this_line, Err(too_long_message(this_line))));
+            let next = Batch {
+                index: batch.index + 1,
+                lines: Vec::with_capacity(BATCH_LINES),
+                bytes: 0,
+            };
+            let _ = tx.send(std::mem::replace(&mut batch, next));
+        })?;
+        let n = match read {
+            Line::End => break,
+            Line::TooLong(n) => {
+                line_no += 1;
+                batch.bytes += n;
+                continue;
+            }
+            Line::Text(n) => n,
+        };
         line_no += 1;
         batch.bytes += n as u64;
         let text = utf8(&buf, line_no);

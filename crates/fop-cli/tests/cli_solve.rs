@@ -365,3 +365,95 @@ fn each_answer_comes_out_before_the_next_problem_is_written() {
     reader.join().unwrap();
     assert_eq!(code(&o), 0, "{}", stderr(&o));
 }
+
+/// Issue 19 failure 4: `fop solve` buffered an unterminated line without limit (`yes | tr -d
+/// '\n' | fop solve -` reached 3.1 GB). A 400 MB line without a newline, then a problem:
+/// the long line is answered `line 1: longer than 16 MB` before it ends, the problem on
+/// line 2 is solved, and the process never holds more than a fraction of the long line
+/// (its peak resident size, from wait4, stays below 200 MB).
+#[test]
+fn a_line_over_the_limit_is_answered_and_memory_stays_bounded() {
+    use std::io::{BufRead, BufReader, Write};
+    let mut child = spawn_solve_stdin();
+    let mut input = child.stdin.take().unwrap();
+    let problem = r#"{"name": "after", "contacts": [{"position": [0.05, 0, 0], "normal": [-1, 0, 0], "mu": 0.5}, {"position": [-0.05, 0, 0], "normal": [1, 0, 0], "mu": 0.5}, {"position": [0, 0.05, 0], "normal": [0, -1, 0], "mu": 0.5}], "wrench": [0, 0, -9.81, 0, 0, 0]}"#;
+    let feeder = std::thread::spawn(move || {
+        let block = vec![b'x'; 1 << 20];
+        for _ in 0..400 {
+            if input.write_all(&block).is_err() {
+                return;
+            }
+        }
+        let _ = input.write_all(b"\n");
+        let _ = input.write_all(problem.as_bytes());
+        let _ = input.write_all(b"\n");
+    });
+    // The error record of line 1 arrives while the line is still being written.
+    let mut out = BufReader::new(child.stdout.take().unwrap());
+    let mut first = String::new();
+    out.read_line(&mut first).unwrap();
+    let r: Value = serde_json::from_str(&first).unwrap();
+    assert_eq!(r["line"], 1, "{r}");
+    assert_eq!(r["status"], "error");
+    assert_eq!(r["error"], "line 1: longer than 16 MB");
+    let mut second = String::new();
+    out.read_line(&mut second).unwrap();
+    let r: Value = serde_json::from_str(&second).unwrap();
+    assert_eq!(
+        (r["line"].as_u64(), r["name"].as_str()),
+        (Some(2), Some("after")),
+        "{r}"
+    );
+    assert_eq!(r["status"], "optimal");
+    feeder.join().unwrap();
+    let mut rest = String::new();
+    assert_eq!(
+        out.read_line(&mut rest).unwrap(),
+        0,
+        "one record per line: {rest}"
+    );
+    // SAFETY: wait4 on our own child, with valid pointers to a status and an rusage.
+    let (status, usage) = unsafe {
+        let mut status = 0;
+        let mut usage: libc::rusage = std::mem::zeroed();
+        let pid = libc::wait4(child.id() as i32, &mut status, 0, &mut usage);
+        assert_eq!(pid, child.id() as i32);
+        (status, usage)
+    };
+    assert!(libc::WIFEXITED(status), "fop solve died by a signal");
+    assert_eq!(libc::WEXITSTATUS(status), 2, "bad input exits 2");
+    let peak_mb = usage.ru_maxrss / 1024;
+    eprintln!("fop solve peak resident size: {peak_mb} MB for a 400 MB line");
+    assert!(peak_mb < 200, "peak resident size {peak_mb} MB");
+}
+
+/// The same through a file: `fop solve FILE` whose first line is over the limit still
+/// answers every later line.
+#[test]
+fn a_first_line_over_the_limit_makes_the_input_json_lines() {
+    let dir = common::temp_path("long-first-line");
+    let _ = std::fs::create_dir_all(&dir);
+    let path = dir.join("long.jsonl");
+    let mut text = "[".repeat(17 * 1024 * 1024);
+    text.push('\n');
+    text.push_str(r#"{"contacts": [], "wrench": [0, 0, -1, 0, 0, 0]}"#);
+    text.push('\n');
+    std::fs::write(&path, text).unwrap();
+    let o = fop(&["solve", path.to_str().unwrap()], b"");
+    let rs = results(&o);
+    assert_eq!(rs.len(), 2, "{}", stderr(&o));
+    assert_eq!(rs[0]["error"], "line 1: longer than 16 MB");
+    assert_eq!(rs[1]["line"], 2);
+    assert!(
+        rs[1]["error"].as_str().unwrap().contains("contacts"),
+        "{}",
+        rs[1]
+    );
+    assert_eq!(code(&o), 2);
+    assert!(
+        stderr(&o).contains("line 1: longer than 16 MB"),
+        "{}",
+        stderr(&o)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
