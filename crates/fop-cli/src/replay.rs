@@ -15,8 +15,8 @@
 //! replay's. OUT is written to a temporary file beside it and renamed over it only when the
 //! export is complete; an OUT that is one of the logs, or any existing fopd log, is refused
 //! (exit 2) unless `--force` is given (`fop replay --export csv a.mcap b.mcap`, as a shell
-//! expands `*.mcap`, would otherwise turn the log `a.mcap` into CSV). A failed export exits 2
-//! and leaves OUT as it was.
+//! expands `*.mcap`, would otherwise turn the log `a.mcap` into CSV). A failed export, or
+//! one of a file that holds no intact request at all, exits 2 and leaves OUT as it was.
 //!
 //! Exit codes, the first that applies:
 //! - 2: a file could not be read at all, or holds no fopd request, or the command line is bad;
@@ -84,6 +84,16 @@ pub fn run(args: Args) -> ExitCode {
         }
     };
     if let Some(x) = exporter {
+        // An input with no intact request at all is not a log to export: keep OUT.
+        if let Some(f) = report.file_states.iter().find(|f| f.requests == 0) {
+            eprintln!(
+                "fop replay: --export: {} holds no intact fopd request ({}); {} left as it was",
+                f.path.display(),
+                f.problem.as_deref().unwrap_or(f.state.describe()),
+                x.path().display()
+            );
+            return ExitCode::from(2);
+        }
         match x.finish() {
             Ok(s) => eprintln!(
                 "fop replay: exported {} solves to {}{}",

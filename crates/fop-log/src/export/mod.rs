@@ -142,6 +142,14 @@ impl Exporter {
         })
     }
 
+    /// The output file.
+    pub fn path(&self) -> &Path {
+        match self {
+            Exporter::Table(t) => t.path(),
+            Exporter::Ros2(b) => b.path(),
+        }
+    }
+
     /// Takes one logged request and its logged response (if any), in log order.
     pub fn record(&mut self, q: &LogRequest, r: Option<&LogResponse>) -> Result<(), ExportError> {
         match self {

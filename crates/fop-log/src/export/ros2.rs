@@ -81,6 +81,11 @@ pub struct Ros2Export {
 }
 
 impl Ros2Export {
+    /// The output file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
     /// Creates the bag and its schemas.
     pub fn create(path: &Path) -> Result<Ros2Export, ExportError> {
         let mcap_err = |source| ExportError::Mcap {

@@ -139,6 +139,11 @@ pub struct TableExport {
 }
 
 impl TableExport {
+    /// The output file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
     /// Creates the temporary file beside `path`; `csv` selects CSV, else JSON Lines.
     pub fn create(path: &Path, csv: bool) -> Result<TableExport, ExportError> {
         let (guard, file) = AtomicFile::create(path)?;
