@@ -372,6 +372,8 @@ fn each_answer_comes_out_before_the_next_problem_is_written() {
 /// line 2 is solved, and the process never holds more than a fraction of the long line
 /// (its peak resident size, from wait4, stays below 200 MB).
 #[test]
+// The child is reaped by wait4 (for its peak resident size), not by Child::wait.
+#[allow(clippy::zombie_processes)]
 fn a_line_over_the_limit_is_answered_and_memory_stays_bounded() {
     use std::io::{BufRead, BufReader, Write};
     let mut child = spawn_solve_stdin();
