@@ -129,15 +129,42 @@ pub struct DaemonProcess {
 
 impl DaemonProcess {
     pub fn spawn(service: &str, dir: &std::path::Path, extra: &[&str]) -> DaemonProcess {
+        Self::spawn_limited(service, dir, extra, None)
+    }
+
+    /// Like [`spawn`](Self::spawn), with at most `nofile` open descriptors (RLIMIT_NOFILE,
+    /// soft and hard, set in the child before it runs fopd).
+    pub fn spawn_limited(
+        service: &str,
+        dir: &std::path::Path,
+        extra: &[&str],
+        nofile: Option<u64>,
+    ) -> DaemonProcess {
         use std::io::BufRead;
-        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_fopd"))
-            .args(["run", "--service", service, "--log-dir"])
+        use std::os::unix::process::CommandExt;
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_fopd"));
+        cmd.args(["run", "--service", service, "--log-dir"])
             .arg(dir)
             .args(extra)
             .stdout(std::process::Stdio::piped())
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .expect("spawn fopd");
+            .stderr(std::process::Stdio::piped());
+        if let Some(n) = nofile {
+            // SAFETY: setrlimit is async-signal-safe; it runs in the child between fork and
+            // exec and touches nothing else.
+            unsafe {
+                cmd.pre_exec(move || {
+                    let lim = libc::rlimit {
+                        rlim_cur: n,
+                        rlim_max: n,
+                    };
+                    if libc::setrlimit(libc::RLIMIT_NOFILE, &lim) != 0 {
+                        return Err(std::io::Error::last_os_error());
+                    }
+                    Ok(())
+                });
+            }
+        }
+        let mut child = cmd.spawn().expect("spawn fopd");
         let stderr = child.stderr.take().unwrap();
         let (tx, rx) = mpsc::channel();
         let lines = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
