@@ -6,7 +6,7 @@ Reads IN.jsonl (one problem per line, docs/problem-format.md; corpus lines
 ``{"problem": ..., "reference": ...}`` too) with Ray Data, solves each batch of lines with
 ``fop.solve_batch`` inside ``map_batches`` (on every core the task was given, GIL released),
 and writes OUT.jsonl: one line per problem, in input order, with the fields of ``fop solve``
-(``name``, ``line``, ``status``, ``solver_status``, ``value``, ``lower_bound``, ``forces``,
+(``name``, ``line``, ``status``, ``outcome``, ``value``, ``lower_bound``, ``forces``,
 ``forces_global``, ``dual``, ``newton_steps``, ``solve_time_us``; ``error`` for problems that
 could not be solved). Apart from ``solve_time_us`` the lines are the ones ``fop solve IN.jsonl``
 prints with the same tolerances.
@@ -34,7 +34,7 @@ import fop
 def _error_line(line, message):
     """The ``fop solve`` result line of a problem that could not be read."""
     record = {
-        "name": None, "line": line, "status": "error", "solver_status": None, "error": message,
+        "name": None, "line": line, "status": "error", "outcome": "error", "error": message,
         "objective": None, "value": None, "lower_bound": None, "forces": None,
         "forces_global": None, "dual": None, "newton_steps": None, "solve_time_us": None,
     }

@@ -92,7 +92,7 @@ fn judge_fop(
     settings: &fop::Settings,
 ) -> (Verdict, SolveRecord) {
     let r = solve_file(file, settings, None);
-    let verdict = match (reference, r.status) {
+    let verdict = match (reference, r.outcome) {
         (_, "error") => Verdict::Error(r.error.clone().unwrap_or_default()),
         (Reference::Infeasible, "infeasible") => Verdict::Agree,
         (Reference::Optimal(v), "optimal") => {

@@ -60,7 +60,7 @@ const IN_FLIGHT_PER_WORKER: usize = 4;
 /// How one document ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Outcome {
-    /// Solved: the result's `status` (optimal, infeasible, …).
+    /// Solved: the result's `status` (optimal, infeasible, practically_infeasible).
     Solved(&'static str),
     /// Could not be solved (setup error or solver failure): status `error`.
     Failed,
@@ -133,7 +133,7 @@ impl Worker {
                 )
             }
         };
-        let outcome = if record.status == "error" {
+        let outcome = if record.outcome == "error" {
             Outcome::Failed
         } else {
             Outcome::Solved(record.status)

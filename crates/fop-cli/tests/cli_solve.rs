@@ -46,10 +46,12 @@ fn check_result(problem: &fop::Problem, r: &Value) {
         "dual",
         "newton_steps",
         "solve_time_us",
+        "outcome",
     ] {
         assert!(r.get(k).is_some(), "missing {k} in {r}");
     }
-    match r["status"].as_str().unwrap() {
+    let status = r["status"].as_str().unwrap();
+    match r["outcome"].as_str().unwrap() {
         "optimal" => {
             let value = r["value"].as_f64().unwrap();
             let lb = r["lower_bound"].as_f64().unwrap();
@@ -96,11 +98,18 @@ fn check_result(problem: &fop::Problem, r: &Value) {
             }
         }
         "infeasible" => {
+            assert!(
+                matches!(status, "infeasible" | "practically_infeasible"),
+                "{r}"
+            );
             assert!(r["value"].is_null() && r["forces"].is_null(), "{r}");
             assert_eq!(arr(&r["dual"]).len(), 6);
         }
         "error" => assert!(r["error"].is_string()),
-        other => panic!("unknown status {other}"),
+        other => panic!("unknown outcome {other}"),
+    }
+    if r["outcome"] == "optimal" {
+        assert_eq!(status, "optimal");
     }
 }
 
@@ -121,7 +130,7 @@ fn generated_scenes_solve_to_forces_that_hold_the_object() {
     for (p, r) in problems.iter().zip(&rs) {
         check_result(p, r);
         *statuses
-            .entry(r["status"].as_str().unwrap().to_string())
+            .entry(r["outcome"].as_str().unwrap().to_string())
             .or_insert(0) += 1;
     }
     let errors = statuses.get("error").copied().unwrap_or(0);
@@ -458,4 +467,39 @@ fn a_first_line_over_the_limit_makes_the_input_json_lines() {
         stderr(&o)
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 19 failure 8: `fop solve` printed a coarse `status` ("infeasible" for a practically
+/// infeasible grasp) beside `solver_status`, while Python's `Solution.status` was the fine
+/// one. Now `status` is the solver's own status name, as in Python and the daemon client,
+/// and the coarse class is `outcome` (`fop_models::result::outcome`, whose unit test covers
+/// the practically infeasible case).
+#[test]
+fn status_is_the_solvers_own_name_and_outcome_the_class() {
+    let names: Vec<(&str, fop::Status)> = (0u8..=7)
+        .filter_map(fop::Status::from_u8)
+        .map(|s| (s.name(), s))
+        .collect();
+    let path = common::case_file("grasp-point.jsonl");
+    let o = fop(&["solve", path.to_str().unwrap()], b"");
+    let rs = results(&o);
+    assert_eq!(rs.len(), 300);
+    for r in &rs {
+        assert!(r.get("solver_status").is_none(), "{r}");
+        let status = r["status"].as_str().unwrap();
+        let (_, s) = names
+            .iter()
+            .find(|(n, _)| *n == status)
+            .unwrap_or_else(|| panic!("not a solver status: {r}"));
+        assert_eq!(r["outcome"], fop_models::result::outcome(*s), "{r}");
+    }
+    let infeasible = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../examples/problems/infeasible.json");
+    let o = fop(&["solve", infeasible.to_str().unwrap()], b"");
+    let r = &results(&o)[0];
+    assert_eq!(
+        (r["status"].as_str(), r["outcome"].as_str()),
+        (Some("infeasible"), Some("infeasible")),
+        "{r}"
+    );
 }

@@ -1,13 +1,20 @@
 //! The result line of a solved problem, as `fop solve` prints it.
 //!
-//! One JSON object per problem: `name`, `line`, `status` (`"optimal"`, `"infeasible"` or
-//! `"error"`), `solver_status` (the solver's own [`fop::Status::name`]), `error` (text, for
-//! errors), `objective`, `value`, `lower_bound`, `forces` (local frame, one array per
-//! contact: 3 numbers, or 4 with the torque of a soft contact), `forces_global` (per contact:
-//! the force in the global frame, then the moment τ·n̂, 6 numbers), `dual` (the dual vector
-//! v; for infeasible problems the certificate), `newton_steps`, `solve_time_us` (setup +
-//! solve). Non-finite numbers are written as `null`. Forces are `null` unless the solver
-//! returned forces that hold the object.
+//! One JSON object per problem: `name`, `line`, `status` (the solver's status,
+//! [`fop::Status::name`]: `"optimal"`, `"infeasible"`, `"practically_infeasible"`,
+//! `"iteration_limit"`, …, or `"error"` when there was no solve), `outcome` (the class the
+//! exit code and the summary use: `"optimal"`, `"infeasible"` for strictly and practically
+//! infeasible, `"error"` for everything else), `error` (text, for errors), `objective`,
+//! `value`, `lower_bound`, `forces` (local frame, one array per contact: 3 numbers, or 4 with
+//! the torque of a soft contact), `forces_global` (per contact: the force in the global
+//! frame, then the moment τ·n̂, 6 numbers), `dual` (the dual vector v; for infeasible
+//! problems the certificate), `newton_steps`, `solve_time_us` (setup + solve). Non-finite
+//! numbers are written as `null`. Forces are `null` unless the solver returned forces that
+//! hold the object.
+//!
+//! `status` is the name the Python package (`Solution.status`, `solve_arrays`' `status`) and
+//! the daemon client (`DaemonResult.status`) use too, so one grasp reads the same everywhere;
+//! they also have `outcome`.
 
 use serde::Serialize;
 
@@ -18,10 +25,10 @@ pub struct SolveRecord {
     pub name: Option<String>,
     /// 1-based input line of the problem.
     pub line: Option<usize>,
-    /// `optimal`, `infeasible` or `error`.
+    /// The solver's status name, or `error` when the problem was not solved.
     pub status: &'static str,
-    /// The solver's status name (more detail than `status`), absent for input errors.
-    pub solver_status: Option<&'static str>,
+    /// `optimal`, `infeasible` or `error` ([`outcome`]).
+    pub outcome: &'static str,
     /// Why the problem could not be solved (input error, setup error, iteration limit, …).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
@@ -48,10 +55,10 @@ fn finite(x: f64) -> Option<f64> {
     x.is_finite().then_some(x)
 }
 
-/// The three statuses of the result format: `optimal` (certified within tolerance),
+/// The three outcomes of the result format: `optimal` (certified within tolerance),
 /// `infeasible` (strictly or practically), `error` (anything else: iteration limit,
 /// numerical trouble, a target early exit the CLI never asks for).
-pub fn status_class(status: fop::Status) -> &'static str {
+pub fn outcome(status: fop::Status) -> &'static str {
     match status {
         fop::Status::Optimal => "optimal",
         s if s.is_infeasible() => "infeasible",
@@ -68,9 +75,9 @@ impl SolveRecord {
         sol: &fop::Solution,
         solve_time_us: f64,
     ) -> Self {
-        let status = status_class(sol.status);
+        let outcome = outcome(sol.status);
         let feasible = sol.status.has_feasible_forces();
-        let error = (status == "error").then(|| {
+        let error = (outcome == "error").then(|| {
             format!(
                 "solver stopped with status {} (value {}, lower bound {})",
                 sol.status.name(),
@@ -81,8 +88,8 @@ impl SolveRecord {
         Self {
             name,
             line,
-            status,
-            solver_status: Some(sol.status.name()),
+            status: sol.status.name(),
+            outcome,
             error,
             objective: Some(objective.name()),
             value: finite(sol.value),
@@ -109,7 +116,7 @@ impl SolveRecord {
             name,
             line,
             status: "error",
-            solver_status: None,
+            outcome: "error",
             error: Some(error),
             objective: None,
             value: None,
@@ -126,5 +133,27 @@ impl SolveRecord {
     /// number as `null`.
     pub fn to_json_line(&self) -> String {
         serde_json::to_string(self).expect("a result record always serializes")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn practically_infeasible_is_an_infeasible_outcome_with_its_own_status() {
+        assert_eq!(outcome(fop::Status::PracticallyInfeasible), "infeasible");
+        assert_eq!(outcome(fop::Status::Infeasible), "infeasible");
+        assert_eq!(outcome(fop::Status::Optimal), "optimal");
+        for s in [
+            fop::Status::IterationLimit,
+            fop::Status::NumericalTrouble,
+            fop::Status::UpperTargetMet,
+            fop::Status::Unsolved,
+        ] {
+            assert_eq!(outcome(s), "error");
+        }
+        let e = SolveRecord::error(None, Some(3), "bad".into());
+        assert_eq!((e.status, e.outcome), ("error", "error"));
     }
 }

@@ -177,7 +177,7 @@ def test_to_json_is_the_fop_solve_record():
     p = fop.Problem(PINCH, GRAVITY, name="pinch")
     s = fop.solve(p)
     rec = json.loads(s.to_json(name=p.name, line=4))
-    assert list(rec) == ["name", "line", "status", "solver_status", "objective", "value",
+    assert list(rec) == ["name", "line", "status", "outcome", "objective", "value",
                          "lower_bound", "forces", "forces_global", "dual", "newton_steps",
                          "solve_time_us"]
     assert rec["name"] == "pinch" and rec["line"] == 4 and rec["value"] == s.value
