@@ -8,7 +8,8 @@
 //! reused `Problem` from the arrays and writes its answer into row i of the outputs, so no
 //! Python object is made per problem. A problem the solver rejects (a zero normal, μ ≤ 0, …)
 //! does not stop the batch: its code is `ERROR_CODE`, its numbers NaN, and `(i, message)`
-//! is listed in `errors`.
+//! is listed in `errors`. The rows are solved in chunks of about 25 ms with signal checks in
+//! between (`crate::solve::in_chunks`): Ctrl-C raises `KeyboardInterrupt` at once.
 
 use std::sync::Mutex;
 
@@ -21,7 +22,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::convert::{objective, settings};
-use crate::solve::{batch_solver, threads_arg};
+use crate::solve::{batch_solver, in_chunks, threads_arg};
 
 /// Status names indexed by their code (`fop::Status as u8`), then "error".
 pub fn status_names() -> Vec<&'static str> {
@@ -128,34 +129,35 @@ pub fn solve_arrays<'py>(
     let mut dual = vec![0.0; n * 6];
     let errors: Mutex<Vec<(usize, String)>> = Mutex::new(Vec::new());
     let err_code = error_code();
-    py.detach(|| {
-        let mut rows: Vec<Row<'_>> = code
-            .iter_mut()
-            .zip(value.iter_mut())
-            .zip(lower.iter_mut())
-            .zip(steps.iter_mut())
-            .zip(forces.chunks_mut(3 * m))
-            .zip(dual.chunks_mut(6))
-            .map(|(((((code, value), lower), steps), forces), dual)| Row {
-                code,
-                value,
-                lower,
-                steps,
-                forces,
-                dual,
-            })
-            .collect();
-        let v3 = |a: &[f64], k: usize| [a[3 * k], a[3 * k + 1], a[3 * k + 2]];
+    let mut rows: Vec<Row<'_>> = code
+        .iter_mut()
+        .zip(value.iter_mut())
+        .zip(lower.iter_mut())
+        .zip(steps.iter_mut())
+        .zip(forces.chunks_mut(3 * m))
+        .zip(dual.chunks_mut(6))
+        .map(|(((((code, value), lower), steps), forces), dual)| Row {
+            code,
+            value,
+            lower,
+            steps,
+            forces,
+            dual,
+        })
+        .collect();
+    let v3 = |a: &[f64], k: usize| [a[3 * k], a[3 * k + 1], a[3 * k + 2]];
+    in_chunks(py, n, "solve_arrays", |start, end| {
         batch.solve_with(
-            &mut rows,
-            |i, p| {
+            &mut rows[start..end],
+            |j, p| {
+                let i = start + j;
                 if p.contacts.len() != m {
                     p.contacts.clear();
                     p.contacts
                         .resize(m, fop::Contact::point([0.0; 3], [0.0, 0.0, 1.0], 1.0));
                 }
-                for (j, c) in p.contacts.iter_mut().enumerate() {
-                    let k = i * m + j;
+                for (c_idx, c) in p.contacts.iter_mut().enumerate() {
+                    let k = i * m + c_idx;
                     c.position = v3(pos, k);
                     c.normal = v3(nor, k);
                     c.tangent = tan.map(|t| v3(t, k));
@@ -167,7 +169,7 @@ pub fn solve_arrays<'py>(
                 p.wrench.copy_from_slice(&wre[6 * i..6 * i + 6]);
                 p.objective = objective;
             },
-            |i, answer, row| match answer {
+            |j, answer, row| match answer {
                 Ok(s) => {
                     *row.code = s.status as u8;
                     *row.value = s.value;
@@ -175,8 +177,8 @@ pub fn solve_arrays<'py>(
                     *row.steps = s.steps.total();
                     row.dual.copy_from_slice(&s.dual);
                     if s.status.has_feasible_forces() {
-                        for (j, f) in s.forces().enumerate() {
-                            row.forces[3 * j..3 * j + 3].copy_from_slice(&f[..3]);
+                        for (c_idx, f) in s.forces().enumerate() {
+                            row.forces[3 * c_idx..3 * c_idx + 3].copy_from_slice(&f[..3]);
                         }
                     } else {
                         row.forces.fill(f64::NAN);
@@ -192,11 +194,12 @@ pub fn solve_arrays<'py>(
                     errors
                         .lock()
                         .unwrap_or_else(|p| p.into_inner())
-                        .push((i, e.to_string()));
+                        .push((start + j, e.to_string()));
                 }
             },
         );
-    });
+    })?;
+    drop(rows);
     let mut errors = errors.into_inner().unwrap_or_else(|p| p.into_inner());
     errors.sort_by_key(|e| e.0);
     let out = PyDict::new(py);

@@ -143,6 +143,25 @@ pub fn setup_error(e: &fop::SetupError) -> PyErr {
     })
 }
 
+/// `fop.SetupError` for an argument the library never sees as a field of its own (such as
+/// `force_closure`'s `origin`): `field` names the argument, `contact` is None.
+pub fn named_setup_error(field: &str, reason: &str) -> PyErr {
+    Python::attach(|py| {
+        let err = SetupError::new_err(format!("{field}: {reason}"));
+        let v = err.value(py);
+        let set = || -> PyResult<()> {
+            v.setattr("contact", py.None())?;
+            v.setattr("field", field)?;
+            v.setattr("reason", reason)?;
+            Ok(())
+        };
+        match set() {
+            Ok(()) => err,
+            Err(other) => other,
+        }
+    })
+}
+
 /// `fop.FormatError` for a rejected problem document.
 pub fn format_error(e: &fop_models::format::FormatError) -> PyErr {
     Python::attach(|py| {

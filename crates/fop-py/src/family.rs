@@ -6,7 +6,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use crate::SolverError;
-use crate::convert::{settings, setup_error, vector};
+use crate::convert::{named_setup_error, settings, setup_error, vector};
 use crate::types::{PyProblem, wrench_box_arg};
 
 /// Whether the grasp of `problem` is in force closure (its wrench is ignored), and the
@@ -47,7 +47,16 @@ pub fn force_closure(
                     "origin: expected \"global\", \"centroid\" or a point (3,), got {other:?}"
                 )));
             }
-            None => Origin::Point(vector::<3>(o, "origin")?),
+            None => {
+                let p = vector::<3>(o, "origin")?;
+                if !p.iter().all(|v| v.is_finite()) {
+                    return Err(named_setup_error(
+                        "origin",
+                        &format!("must be finite, got {p:?}"),
+                    ));
+                }
+                Origin::Point(p)
+            }
         },
     };
     let wrenches = match wrenches {

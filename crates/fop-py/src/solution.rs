@@ -31,7 +31,9 @@ enum Answer {
 ///
 /// `status`: "optimal", "infeasible", "practically_infeasible", "upper_target_met",
 /// "lower_target_exceeded", "iteration_limit", "numerical_trouble" (the library's names), or
-/// "error" for a problem a batch could not set up (`error` says why). `value`: objective at
+/// "error" for a problem a batch could not set up (`error` says why): the `status` of
+/// `fop solve` and of the daemon client too. `outcome`: its class, "optimal", "infeasible"
+/// (strictly or practically) or "error", as `fop solve` prints it. `value`: objective at
 /// the returned forces (inf when infeasible). `lower_bound`: certified lower bound on the
 /// optimum. `dual` (6,): the dual vector v (∂F*/∂w when optimal, the certificate's v when
 /// infeasible). Forces are documented on `forces`, `torques` and `forces_global`.
@@ -96,6 +98,14 @@ impl PySolution {
     #[getter]
     fn status(&self) -> &'static str {
         self.sol().map_or("error", |s| s.status.name())
+    }
+
+    /// The class of `status`: "optimal", "infeasible" (strictly or practically) or "error"
+    /// (as `fop solve`'s `outcome`).
+    #[getter]
+    fn outcome(&self) -> &'static str {
+        self.sol()
+            .map_or("error", |s| fop_models::result::outcome(s.status))
     }
 
     /// Objective value at the returned forces (inf when infeasible, NaN for "error").

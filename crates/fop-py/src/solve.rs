@@ -1,11 +1,16 @@
 //! `fop.solve`, `fop.Solver` and `fop.solve_batch`. Every solve releases the GIL.
+//!
+//! Batches are solved in chunks of about [`CHUNK_TARGET`] of work each; between chunks the
+//! calling thread takes the GIL back and checks for signals, so Ctrl-C raises
+//! `KeyboardInterrupt` within about that time (plus one chunk) even in a batch of millions,
+//! with every worker thread idle again ([`in_chunks`]).
 
 use std::cell::Cell;
-use std::sync::{Arc, Mutex};
-use std::time::Instant;
+use std::sync::{Arc, Mutex, MutexGuard, TryLockError};
+use std::time::{Duration, Instant};
 
 use fop::batch::BatchSolver;
-use pyo3::exceptions::{PyIndexError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyIndexError, PyKeyboardInterrupt, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
 use crate::convert::{opt_number, settings, setup_error, type_name, vector};
@@ -16,7 +21,7 @@ use crate::types::{PyContact, PyProblem};
 /// `solve_time_us`, as `fop solve` reports it).
 ///
 /// `rel_tol`: stop once value − lower_bound ≤ rel_tol·lower_bound (1e-10 … 0.5); `abs_tol`:
-/// or once the gap is below this (default 1e-9, objective units); `method`: "auto",
+/// or once the gap is below this (default 1e-9, objective units, at most 1e-3); `method`: "auto",
 /// "primal-dual" or "barrier"; `max_newton_steps`: iteration cap. Raises `SetupError` naming
 /// the contact and field of invalid input.
 #[pyfunction]
@@ -49,14 +54,36 @@ pub fn solve(
 /// Keyword arguments as for `fop.solve`, plus `warm_start` (default True). Building the
 /// solver validates the problem (`SetupError`); `solve`, `set_wrench` and `set_contact`
 /// allocate nothing inside the library.
-#[pyclass(name = "Solver", module = "fop")]
+///
+/// A `Solver` may be shared by several threads: its calls take turns (each waits, without
+/// holding the GIL, for the one in progress), so the answers are those of some order of the
+/// calls. Sharing gains nothing in speed; for parallel solves give each thread its own
+/// `Solver`, or use `solve_batch`.
+#[pyclass(frozen, name = "Solver", module = "fop")]
 pub struct PySolver {
-    solver: fop::Solver,
+    solver: Mutex<fop::Solver>,
 }
 
 impl PySolver {
-    fn timed_solve(&mut self, py: Python<'_>, cold: bool) -> PySolution {
-        let solver = &mut self.solver;
+    /// The solver, once no other thread is using it. Waits with the GIL released, so the
+    /// thread in a solve can take the GIL back to return.
+    fn lock(&self, py: Python<'_>) -> MutexGuard<'_, fop::Solver> {
+        loop {
+            match self.solver.try_lock() {
+                Ok(g) => return g,
+                // A panic inside the library leaves the solver as it was: keep using it.
+                Err(TryLockError::Poisoned(p)) => return p.into_inner(),
+                Err(TryLockError::WouldBlock) => {
+                    // Wait for the call in progress without the GIL, then try again.
+                    py.detach(|| drop(self.solver.lock()));
+                }
+            }
+        }
+    }
+
+    fn timed_solve(&self, py: Python<'_>, cold: bool) -> PySolution {
+        let mut solver = self.lock(py);
+        let solver = &mut *solver;
         let (sol, us) = py.detach(|| {
             let start = Instant::now();
             if cold {
@@ -67,11 +94,11 @@ impl PySolver {
             let us = start.elapsed().as_secs_f64() * 1e6;
             (solver.solution().clone(), us)
         });
-        PySolution::solved(sol, self.solver.objective(), us)
+        PySolution::solved(sol, solver.objective(), us)
     }
 
-    fn index(&self, i: isize) -> PyResult<usize> {
-        let m = self.solver.num_contacts() as isize;
+    fn index(&self, py: Python<'_>, i: isize) -> PyResult<usize> {
+        let m = self.lock(py).num_contacts() as isize;
         let k = if i < 0 { i + m } else { i };
         if (0..m).contains(&k) {
             Ok(k as usize)
@@ -101,45 +128,52 @@ impl PySolver {
         };
         let solver =
             fop::Solver::new(&problem.get().problem, settings).map_err(|e| setup_error(&e))?;
-        Ok(Self { solver })
+        Ok(Self {
+            solver: Mutex::new(solver),
+        })
     }
 
     /// Solves the problem as it stands, warm-started from the previous solution when there is
     /// one (and warm_start=True). `solve_time_us` is the solve alone.
-    fn solve(&mut self, py: Python<'_>) -> PySolution {
+    fn solve(&self, py: Python<'_>) -> PySolution {
         self.timed_solve(py, false)
     }
 
     /// Solves from scratch, ignoring any previous solution.
-    fn solve_cold(&mut self, py: Python<'_>) -> PySolution {
+    fn solve_cold(&self, py: Python<'_>) -> PySolution {
         self.timed_solve(py, true)
     }
 
     /// Replaces the external wrench (6,); the next solve warm-starts.
-    fn set_wrench(&mut self, wrench: &Bound<'_, PyAny>) -> PyResult<()> {
+    fn set_wrench(&self, py: Python<'_>, wrench: &Bound<'_, PyAny>) -> PyResult<()> {
         let w = vector::<6>(wrench, "wrench")?;
-        self.solver.set_wrench(w).map_err(|e| setup_error(&e))
+        self.lock(py).set_wrench(w).map_err(|e| setup_error(&e))
     }
 
     /// Replaces contact `index` (negative counts from the end). A point contact stays a point
     /// contact and a soft one soft (`SetupError` otherwise).
-    fn set_contact(&mut self, index: isize, contact: &Bound<'_, PyAny>) -> PyResult<()> {
-        let i = self.index(index)?;
+    fn set_contact(
+        &self,
+        py: Python<'_>,
+        index: isize,
+        contact: &Bound<'_, PyAny>,
+    ) -> PyResult<()> {
+        let i = self.index(py, index)?;
         let c = contact.cast::<PyContact>().map_err(|_| {
             PyTypeError::new_err(format!(
                 "contact: expected a fop.Contact, got {}",
                 type_name(contact)
             ))
         })?;
-        self.solver
+        self.lock(py)
             .set_contact(i, &c.get().0)
             .map_err(|e| setup_error(&e))
     }
 
     /// Changes the friction coefficient of contact `index`.
-    fn set_mu(&mut self, index: isize, mu: f64) -> PyResult<()> {
-        let i = self.index(index)?;
-        self.solver.set_mu(i, mu).map_err(|e| setup_error(&e))
+    fn set_mu(&self, py: Python<'_>, index: isize, mu: f64) -> PyResult<()> {
+        let i = self.index(py, index)?;
+        self.lock(py).set_mu(i, mu).map_err(|e| setup_error(&e))
     }
 
     /// Early-exit targets (objective units): stop once forces below `upper` are found
@@ -147,7 +181,8 @@ impl PySolver {
     /// ("lower_target_exceeded"). None clears a target.
     #[pyo3(signature = (upper=None, lower=None))]
     fn set_targets(
-        &mut self,
+        &self,
+        py: Python<'_>,
         upper: Option<&Bound<'_, PyAny>>,
         lower: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<()> {
@@ -156,56 +191,98 @@ impl PySolver {
         if u.is_some_and(f64::is_nan) || l.is_some_and(f64::is_nan) {
             return Err(PyValueError::new_err("targets must not be NaN"));
         }
-        self.solver.set_targets(u, l);
+        self.lock(py).set_targets(u, l);
         Ok(())
     }
 
     /// Changes the tolerances (validated as at construction).
     #[pyo3(signature = (rel_tol, abs_tol=None))]
-    fn set_tolerances(&mut self, rel_tol: f64, abs_tol: Option<f64>) -> PyResult<()> {
+    fn set_tolerances(&self, py: Python<'_>, rel_tol: f64, abs_tol: Option<f64>) -> PyResult<()> {
         let abs = abs_tol.unwrap_or(fop::Settings::default().abs_tol);
-        self.solver
+        self.lock(py)
             .set_tolerances(rel_tol, abs)
             .map_err(|e| setup_error(&e))
     }
 
     /// Forgets the last solution, so the next solve starts cold.
-    fn reset_warm_start(&mut self) {
-        self.solver.reset_warm_start();
+    fn reset_warm_start(&self, py: Python<'_>) {
+        self.lock(py).reset_warm_start();
     }
 
     /// The current external wrench (6,).
     #[getter]
     fn wrench<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
-        numpy::PyArray1::from_slice(py, &self.solver.wrench())
+        let w = self.lock(py).wrench();
+        numpy::PyArray1::from_slice(py, &w)
     }
 
     /// Number of contacts.
     #[getter]
-    fn num_contacts(&self) -> usize {
-        self.solver.num_contacts()
+    fn num_contacts(&self, py: Python<'_>) -> usize {
+        self.lock(py).num_contacts()
     }
 
     /// Independent equilibrium directions (6 unless the grasp geometry is degenerate).
     #[getter]
-    fn rank(&self) -> usize {
-        self.solver.rank()
+    fn rank(&self, py: Python<'_>) -> usize {
+        self.lock(py).rank()
     }
 
     /// The objective's name.
     #[getter]
-    fn objective(&self) -> &'static str {
-        self.solver.objective().name()
+    fn objective(&self, py: Python<'_>) -> &'static str {
+        self.lock(py).objective().name()
     }
 
-    fn __repr__(&self) -> String {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let s = self.lock(py);
         format!(
             "Solver({} contacts, objective={:?}, wrench={:?})",
-            self.solver.num_contacts(),
-            self.solver.objective().name(),
-            self.solver.wrench()
+            s.num_contacts(),
+            s.objective().name(),
+            s.wrench()
         )
     }
+}
+
+/// Work per chunk of a batch: short enough that Ctrl-C is noticed at once, long enough that
+/// the pauses between chunks cost nothing.
+pub const CHUNK_TARGET: Duration = Duration::from_millis(25);
+
+/// Runs `solve(start, end)` over `0..n` in chunks of about [`CHUNK_TARGET`] (sized from the
+/// time the previous chunk took), each with the GIL released; between chunks it checks for
+/// signals. A `KeyboardInterrupt` (Ctrl-C) comes out as one saying how far `what` got; the
+/// solver's workers are all idle by then (each chunk returns only once its problems are done).
+pub fn in_chunks(
+    py: Python<'_>,
+    n: usize,
+    what: &str,
+    mut solve: impl FnMut(usize, usize) + Send,
+) -> PyResult<()> {
+    let mut chunk = 256;
+    let mut start = 0;
+    while start < n {
+        let end = (start + chunk).min(n);
+        let t = Instant::now();
+        py.detach(|| solve(start, end));
+        let took = t.elapsed().max(Duration::from_micros(1));
+        let per = took.as_secs_f64() / (end - start) as f64;
+        chunk = ((CHUNK_TARGET.as_secs_f64() / per) as usize).clamp(16, 1 << 20);
+        start = end;
+        if start < n
+            && let Err(e) = py.check_signals()
+        {
+            if e.is_instance_of::<PyKeyboardInterrupt>(py) {
+                let k = PyKeyboardInterrupt::new_err(format!(
+                    "{what} interrupted after {start} of {n} problems"
+                ));
+                k.set_cause(py, Some(e));
+                return Err(k);
+            }
+            return Err(e);
+        }
+    }
+    Ok(())
 }
 
 /// The batch solver for these settings and thread count, kept between calls so that its
@@ -242,7 +319,8 @@ thread_local! {
 }
 
 /// Solves independent problems across threads with the GIL released; answers in input
-/// order. Each problem is solved cold, as by `fop.solve`.
+/// order. Each problem is solved cold, as by `fop.solve`. Ctrl-C interrupts it within about
+/// 25 ms (`KeyboardInterrupt`, saying how many problems were done).
 ///
 /// A problem the solver rejects does not stop the batch: its `Solution` has status "error"
 /// and `error` names the contact and field (`fop.solve` raises `SetupError` instead).
@@ -274,11 +352,11 @@ pub fn solve_batch(
     let refs: Vec<&fop::Problem> = items.iter().map(|b| &b.get().problem).collect();
     let mut out: Vec<Option<(Result<fop::Solution, String>, f64)>> =
         (0..refs.len()).map(|_| None).collect();
-    py.detach(|| {
+    in_chunks(py, refs.len(), "solve_batch", |start, end| {
         batch.solve_with(
-            &mut out,
+            &mut out[start..end],
             |i, p| {
-                p.clone_from(refs[i]);
+                p.clone_from(refs[start + i]);
                 STARTED.set(Some(Instant::now()));
             },
             |_, answer, o| {
@@ -291,7 +369,7 @@ pub fn solve_batch(
                 });
             },
         )
-    });
+    })?;
     Ok(out
         .into_iter()
         .zip(&refs)

@@ -240,3 +240,42 @@ def test_type_stubs_cover_the_module():
         declared = {m for m in members if not m.startswith("__") or m == "__len__"}
         assert public - {"__len__"} <= declared | {"__len__"}, (name, public - declared)
         assert declared <= public | {"__init__"}, (name, declared - public)
+
+
+def test_force_closure_names_a_bad_origin():
+    """Issue 19 failure 8: origin=[nan, 0, 0] was reported as a bad `wrench`."""
+    three = PINCH + [fop.Contact([0, 0, -0.03], [0, 0, 1], 0.5)]
+    for origin in ([math.nan, 0, 0], [0, math.inf, 0]):
+        with pytest.raises(fop.SetupError) as e:
+            fop.force_closure(fop.Problem(three, GRAVITY), origin=origin)
+        assert e.value.field == "origin" and e.value.contact is None, e.value
+        assert "origin: must be finite" in str(e.value)
+
+
+def test_tolerances_are_bounded_as_in_the_library():
+    """Issue 19 failure 3: abs_tol=1e300 said optimal with 14.5 against 4.906."""
+    p = fop.Problem(PINCH, GRAVITY)
+    for abs_tol in (1e300, 1.0, 2e-3, 0.0, -1.0, math.nan):
+        with pytest.raises(fop.SetupError) as e:
+            fop.solve(p, abs_tol=abs_tol)
+        assert e.value.field == "settings" and "abs_tol must lie in (0, 1e-3]" in str(e.value)
+        with pytest.raises(fop.SetupError):
+            fop.solve_batch([p], abs_tol=abs_tol)
+    s = fop.solve(p, abs_tol=1e-3)
+    assert s.status == "optimal" and s.value - s.lower_bound <= max(1e-3, 1e-3 * s.lower_bound)
+
+
+def test_status_and_outcome_match_fop_solve(fop_bin):
+    """Issue 19 failure 8: the CLI, Python and the daemon client name statuses alike."""
+    import subprocess
+    problems = [fop.Problem(PINCH, GRAVITY),
+                fop.Problem(PINCH[:2], [0, 0, 0, 0.5, 0, 0])]
+    text = "".join(p.to_json() + "\n" for p in problems)
+    out = subprocess.run([str(fop_bin), "solve", "-"], input=text, capture_output=True,
+                         text=True, check=False).stdout
+    cli = [json.loads(line) for line in out.splitlines()]
+    for p, rec in zip(problems, cli):
+        s = fop.solve(p)
+        assert (rec["status"], rec["outcome"]) == (s.status, s.outcome), (rec, s)
+        assert json.loads(s.to_json())["status"] == s.status
+    assert cli[1]["outcome"] == "infeasible"

@@ -159,3 +159,50 @@ def test_batches_release_the_gil():
     elapsed = time.perf_counter() - start
     # With the GIL held the loop above could not run until the batch ended.
     assert elapsed > 0.05 and ticks > 0.2 * elapsed / 0.001, (ticks, elapsed)
+
+
+def interrupt_after(seconds):
+    """Sends SIGINT to this process from another thread after `seconds`."""
+    import os
+    import signal
+    t = threading.Timer(seconds, lambda: os.kill(os.getpid(), signal.SIGINT))
+    t.start()
+    return t
+
+
+def interrupted_count(e, n):
+    """How many problems the KeyboardInterrupt says were done before it."""
+    import re
+    m = re.search(r"interrupted after (\d+) of (\d+) problems", str(e.value))
+    assert m, f"the interrupt does not say how far the batch got: {e.value!r}"
+    assert int(m.group(2)) == n
+    return int(m.group(1))
+
+
+def test_ctrl_c_interrupts_long_batches():
+    """Issue 19 failure 5: Ctrl-C arrived only when a batch ended (9.7 s late for
+    solve_batch over 4e5 problems, 23 s for solve_arrays over 1e6). Now each batch checks
+    for signals between chunks: the KeyboardInterrupt comes out of the call itself, long
+    before the batch could have finished, and the batch solver works again afterwards."""
+    hand = [fop.Contact([0.05, 0, 0], [-1, 0, 0], 0.5), fop.Contact([-0.05, 0, 0], [1, 0, 0], 0.5),
+            fop.Contact([0, 0.05, 0], [0, -1, 0], 0.5), fop.Contact([0, -0.05, 0], [0, 1, 0], 0.5)]
+    p = fop.Problem(hand, [0, 0, -9.81, 0, 0, 0])
+    n = 300_000
+    timer = interrupt_after(0.3)
+    with pytest.raises(KeyboardInterrupt) as e:
+        fop.solve_batch([p] * n)
+    timer.join()
+    done = interrupted_count(e, n)
+    assert done < n
+    again = fop.solve_batch([p] * 50)
+    assert [s.status for s in again] == ["optimal"] * 50
+
+    n = 500_000
+    positions, normals, mu, wrenches = random_grasps(n, 4, seed=3)
+    timer = interrupt_after(0.3)
+    with pytest.raises(KeyboardInterrupt) as e:
+        fop.solve_arrays(positions, normals, mu, wrenches)
+    timer.join()
+    assert interrupted_count(e, n) < n
+    out = fop.solve_arrays(positions[:20], normals[:20], mu[:20], wrenches[:20])
+    assert out["status"].shape == (20,)

@@ -100,3 +100,31 @@ def test_round_trip(fopd):
     # register + n solves + the rejected register + the unregister on close
     assert summary["requests"] == n + 3, summary
     assert summary["solves"] == n and summary["errors"] == 1
+
+
+def test_register_arguments_are_checked_not_converted(fopd):
+    """Issue 19 failure 8: max_newton_steps 2**32 + 5 became 5, 1.9 became 1, "7" was
+    accepted, and warm_start="no" meant True. Each is now a ValueError naming the argument,
+    raised before anything is sent; the daemon's status names are those of fop.solve."""
+    service, proc = fopd
+    with daemon.FopdClient(service) as client:
+        for steps in (2**32 + 5, -1, 1.9, "7", True, None):
+            with pytest.raises(ValueError, match="max_newton_steps: expected an integer"):
+                client.register(HAND, GRAVITY, max_newton_steps=steps)
+        for warm in ("no", 1, 0, None):
+            with pytest.raises(ValueError, match="warm_start: expected True or False"):
+                client.register(HAND, GRAVITY, warm_start=warm)
+        for tol in ("0.001", None):
+            with pytest.raises(ValueError, match="rel_tol: expected a real number"):
+                client.register(HAND, GRAVITY, rel_tol=tol)
+        r = client.register(HAND, GRAVITY, max_newton_steps=np.uint32(150), warm_start=np.bool_(False))
+        local = fop.solve(fop.Problem(HAND, GRAVITY))
+        assert (r.status, r.outcome) == (local.status, local.outcome) == ("optimal", "optimal")
+        # A tolerance the library rejects comes back from the daemon naming the setting.
+        with pytest.raises(daemon.FopdError) as e:
+            client.register(HAND, GRAVITY, abs_tol=1e300)
+        assert (e.value.code, e.value.field) == ("invalid", "settings")
+        assert "abs_tol" in str(e.value)
+    summary = stop(proc)
+    # Only the valid register, the one the daemon rejected and the unregister reached it.
+    assert summary["requests"] == 3, summary

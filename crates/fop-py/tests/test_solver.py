@@ -112,3 +112,31 @@ def test_targets_stop_early():
     assert solver.solve_cold().status == "lower_target_exceeded"
     solver.set_targets()
     assert solver.solve_cold().status == "optimal"
+
+
+def test_a_solver_shared_by_threads_takes_turns():
+    """Issue 19 failure 8: a Solver used from two threads raised "Already borrowed". Now the
+    calls take turns: every one of them succeeds, and each answer is a certified optimum of
+    one of the wrenches the threads set."""
+    import threading
+    solver = fop.Solver(fop.Problem(HAND, [0, 0, -9.81, 0, 0, 0]))
+    errors = []
+    answers = []
+
+    def work(k):
+        try:
+            for i in range(300):
+                solver.set_wrench([0.01 * (i % 5), 0.001 * k, -9.81, 0, 0, 0])
+                s = solver.solve()
+                answers.append((s.status, s.lower_bound <= s.value))
+                assert solver.num_contacts == 4 and solver.wrench.shape == (6,)
+        except Exception as e:  # noqa: BLE001 - the test reports any failure
+            errors.append(repr(e))
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(6)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == []
+    assert len(answers) == 1800 and all(a == ("optimal", True) for a in answers)

@@ -124,6 +124,8 @@ class Solution:
     @property
     def status(self) -> str: ...
     @property
+    def outcome(self) -> str: ...
+    @property
     def value(self) -> float: ...
     @property
     def lower_bound(self) -> float: ...
@@ -161,7 +163,8 @@ class Solution:
     def to_json(self, name: Optional[str] = None, line: Optional[int] = None) -> str: ...
 
 class Solver:
-    """A solver for one grasp, warm-started across set_wrench/set_contact."""
+    """A solver for one grasp, warm-started across set_wrench/set_contact. Shared between
+    threads, its calls take turns."""
 
     def __init__(
         self,

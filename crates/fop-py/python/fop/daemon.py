@@ -42,7 +42,7 @@ KIND_REGISTER, KIND_SOLVE, KIND_UNREGISTER = 1, 2, 3
 FLAG_NOTIFY, FLAG_POSE = 1, 2
 CONTACT_HAS_TANGENT, CONTACT_HAS_MAX_NORMAL, CONTACT_HAS_MIN_NORMAL = 1, 2, 4
 CODES = {0: "ok", 1: "invalid", 2: "unknown_session", 3: "too_many_contacts",
-         4: "server_full", 5: "bad_kind"}
+         4: "server_full", 5: "bad_kind", 6: "unavailable"}
 # error_field codes 1-10 are fop::Field in wire order (crates/fopd/src/msg.rs, FIELDS).
 FIELDS = {1: "contacts", 2: "position", 3: "normal", 4: "tangent", 5: "mu", 6: "torsion",
           7: "max_normal", 8: "min_normal", 9: "wrench", 10: "settings", 11: "model",
@@ -165,10 +165,14 @@ class FopdError(RuntimeError):
 
 @dataclass(frozen=True)
 class DaemonResult:
-    """One answer of the daemon. ``forces_global`` (M, 6): per contact the global force,
-    then the moment τ·n̂ (as ``Solution.forces_global``); ``dual`` (6,)."""
+    """One answer of the daemon. ``status`` is the solver's status name, as
+    ``Solution.status`` and ``fop solve``'s ``status``; ``outcome`` its class ("optimal",
+    "infeasible" strictly or practically, or "error"), as ``Solution.outcome``.
+    ``forces_global`` (M, 6): per contact the global force, then the moment τ·n̂ (as
+    ``Solution.forces_global``); ``dual`` (6,)."""
 
     status: str
+    outcome: str
     value: float
     lower_bound: float
     f_max: float
@@ -196,6 +200,32 @@ def _number(x, name):
     if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
         raise ValueError(f"{name}: expected a real number, got {type(x).__name__}")
     return float(x)
+
+
+def _count(x, name, hi):
+    """``x`` as an integer in 0..=hi, or ValueError (no truncation, no wrap-around: 1.9,
+    "7", True and 2**32 + 5 are all refused)."""
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, np.integer)):
+        raise ValueError(f"{name}: expected an integer in 0..={hi}, got {type(x).__name__} {x!r}")
+    if not 0 <= int(x) <= hi:
+        raise ValueError(f"{name}: expected an integer in 0..={hi}, got {x}")
+    return int(x)
+
+
+def _flag(x, name):
+    """``x`` as a bool, or ValueError ("no", 0 and None are not booleans)."""
+    if not isinstance(x, (bool, np.bool_)):
+        raise ValueError(f"{name}: expected True or False, got {type(x).__name__} {x!r}")
+    return bool(x)
+
+
+def _outcome(status):
+    """The class of a status name, as ``fop solve``'s ``outcome``."""
+    if status == "optimal":
+        return "optimal"
+    if status in ("infeasible", "practically_infeasible"):
+        return "infeasible"
+    return "error"
 
 
 def _contact_fields(c, i):
@@ -289,8 +319,10 @@ class FopdClient:
     def _result(r: Response) -> DaemonResult:
         n = min(r.forces.len, MAX_CONTACTS)
         forces = np.array([list(r.forces.data[i]) for i in range(n)], dtype=np.float64)
+        status = STATUS_NAMES[r.status] if r.status < len(STATUS_NAMES) - 1 else f"status:{r.status}"
         return DaemonResult(
-            status=STATUS_NAMES[r.status] if r.status < len(STATUS_NAMES) - 1 else f"status:{r.status}",
+            status=status,
+            outcome=_outcome(status),
             value=r.value,
             lower_bound=r.lower_bound,
             f_max=r.f_max,
@@ -308,26 +340,34 @@ class FopdClient:
                  max_newton_steps=0, warm_start=True) -> DaemonResult:
         """Registers a grasp (a list of ``fop.Contact`` or dicts with the same keys) and
         returns the first solve. ``rel_tol``/``abs_tol``/``max_newton_steps`` 0 mean the
-        daemon's defaults. Replaces this client's previous session, if any."""
+        daemon's defaults; ``max_newton_steps`` is an integer (at most the daemon's
+        ``newton_step_cap``), ``warm_start`` a bool. Every argument is checked before
+        anything is sent. Replaces this client's previous session, if any."""
         contacts = list(contacts)
         if not 1 <= len(contacts) <= MAX_CONTACTS:
             raise ValueError(f"contacts: expected 1 to {MAX_CONTACTS} contacts, got {len(contacts)}")
         if objective not in OBJECTIVES:
             raise ValueError(f"objective: expected one of {', '.join(OBJECTIVES)}, got {objective!r}")
+        steps = _count(max_newton_steps, "max_newton_steps", 2**32 - 1)
+        warm = _flag(warm_start, "warm_start")
+        rel = _number(rel_tol, "rel_tol")
+        abs_ = _number(abs_tol, "abs_tol")
+        wrench = _real(wrench, (6,), "wrench")
+        fields = [_contact_fields(c, i) for i, c in enumerate(contacts)]
         self.close()
         req = Request()
         req.kind = KIND_REGISTER
-        req.wrench = Vec6(*_real(wrench, (6,), "wrench"))
+        req.wrench = Vec6(*wrench)
         req.objective = OBJECTIVES.index(objective)
-        req.rel_tol = _number(rel_tol, "rel_tol")
-        req.abs_tol = _number(abs_tol, "abs_tol")
-        req.max_newton_steps = int(max_newton_steps)
+        req.rel_tol = rel
+        req.abs_tol = abs_
+        req.max_newton_steps = steps
         req.upper_target = math.nan
         req.lower_target = math.nan
-        req.warm_start = 1 if warm_start else 0
+        req.warm_start = 1 if warm else 0
         req.pose[6] = 1.0
-        for i, c in enumerate(contacts):
-            position, normal, tangent, mu, torsion, max_normal, min_normal = _contact_fields(c, i)
+        for i, f in enumerate(fields):
+            position, normal, tangent, mu, torsion, max_normal, min_normal = f
             m = req.contacts.data[i]
             m.position = Vec3(*position)
             m.normal = Vec3(*normal)
