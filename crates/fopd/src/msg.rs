@@ -47,17 +47,20 @@
 //! | 104 | u32 | `model`: 0 point contact, 1 soft contact |
 //! | 108 | u32 | `flags`: bit 0 tangent, bit 1 max_normal, bit 2 min_normal |
 //!
-//! The daemon rejects (code 1, `invalid`) any value it does not know: a request flag bit
-//! other than bits 0–1, a contact `model` other than 0 or 1, a contact flag bit other than
-//! bits 0–2, `warm_start` other than 0 or 1, an objective code above 3, and a
-//! `max_newton_steps` above its cap. `error_field` and `message` name the field.
+//! The daemon checks every request with `fop_log::check::check_request` (the function
+//! `fop replay` uses on logged requests) before it looks at its sessions. It rejects (code 1,
+//! `invalid`) any value it does not know: a request flag bit other than bits 0–1, a contact
+//! `model` other than 0 or 1, a contact flag bit other than bits 0–2, `warm_start` other
+//! than 0 or 1, an objective code above 3, and a `max_newton_steps` above its cap; and any
+//! value the library rejects (tolerances out of range, NaN inputs). `error_field` and
+//! `message` name the field.
 //!
 //! ## `fopd::Response` (size 1768, align 8)
 //!
 //! | offset | type | field | meaning |
 //! |---|---|---|---|
 //! | 0 | u32 | `kind` | echo of the request kind |
-//! | 4 | u32 | `code` | [`Code`]: 0 ok, else the request was rejected |
+//! | 4 | u32 | `code` | [`Code`]: 0 ok, 1 invalid, 2 unknown session, 3 too many contacts, 4 server full, 5 bad kind, 6 unavailable |
 //! | 8 | u64 | `seq` | echo |
 //! | 16 | u64 | `session` | the session (new one after register) |
 //! | 24 | u32 | `status` | `fop::Status` as u8 (1 optimal, 2 infeasible, ...) |

@@ -14,6 +14,12 @@
 //! service, and a register that finds every slot taken first frees the slots of clients
 //! whose port is gone before answering `server_full`.
 //!
+//! ## Validation
+//!
+//! Every request is first checked by `fop_log::check::check_request`, the function
+//! `fop replay` runs on logged requests, so the log replays with the daemon's answers; only
+//! then does the daemon look at its sessions and slots (`unknown_session`, `server_full`).
+//!
 //! ## Bounded work per request
 //!
 //! One server thread handles every request, so the work of one request bounds how long it
