@@ -12,7 +12,7 @@ transforms. The schema texts must be those rosbags generates for ROS 2 Jazzy. Th
 JSON Lines tables must have one row per logged solve with the logged values.
 
 A solve is a register or solve request with an `ok` response that is not a carried-over
-registration (crates/fopd/src/export/mod.rs). Exits 1 with a message on the first difference.
+registration (crates/fop-log/src/export/mod.rs). Exits 1 with a message on the first difference.
 """
 
 import csv

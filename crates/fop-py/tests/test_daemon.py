@@ -128,3 +128,25 @@ def test_register_arguments_are_checked_not_converted(fopd):
     summary = stop(proc)
     # Only the valid register, the one the daemon rejected and the unregister reached it.
     assert summary["requests"] == 3, summary
+
+
+def test_a_daemon_with_its_own_ipc_root(fopd_bin):
+    """A daemon given --ipc-root serves a client given the same ipc_root."""
+    need(daemon is not None, "iceoryx2 (pip install 'fop[daemon]')")
+    with tempfile.TemporaryDirectory() as work:
+        root = os.path.join(work, "ipc")
+        service = f"fop-pytest/root-{os.getpid()}"
+        proc = subprocess.Popen(
+            [str(fopd_bin), "run", "--service", service, "--mode", "event", "--no-log",
+             "--ipc-root", root],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )
+        try:
+            with daemon.FopdClient(service, ipc_root=root) as client:
+                assert client.register(HAND, GRAVITY).status == "optimal"
+            assert os.path.isdir(os.path.join(root, "services"))
+            assert stop(proc)["requests"] == 2
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()

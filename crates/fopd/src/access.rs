@@ -17,8 +17,8 @@
 //! can delete or replace the daemon's service files; if another user creates it first in
 //! `/tmp`, it is theirs. Before it creates anything, the daemon ([`check_ipc_dirs`]) refuses a
 //! root, `services/` or `nodes/` directory that belongs to another user than itself and root,
-//! or that group or others may write; it creates a missing root itself (mode 0755, owned by
-//! it) so that nobody can slip one in between.
+//! or that group or others may write; it creates a missing root itself (mode 0750, as
+//! iceoryx2 would, owned by it) so that nobody can slip one in between.
 //!
 //! A client that cannot open the daemon's files gets iceoryx2's bare `InternalError` or
 //! `InsufficientPermissions`; [`explain`] turns that into a message that says it is a
@@ -139,17 +139,17 @@ fn check_dir(path: &Path, me: u32) -> Result<(), AccessError> {
 }
 
 /// Checks the iceoryx2 directories of `cfg` before the daemon uses them (see the module
-/// docs); creates a missing root directory, mode 0755.
+/// docs); creates a missing root directory, mode 0750.
 pub fn check_ipc_dirs(cfg: &Config) -> Result<(), AccessError> {
     let me = euid();
     let [root, services, nodes] = ipc_dirs(cfg);
     let root_trimmed = PathBuf::from(root.as_os_str().to_string_lossy().trim_end_matches('/'));
     if std::fs::symlink_metadata(&root_trimmed).is_err() {
-        match std::fs::DirBuilder::new().mode(0o755).create(&root_trimmed) {
+        match std::fs::DirBuilder::new().mode(0o750).create(&root_trimmed) {
             Ok(()) => {
-                // Exactly 0755, whatever the umask.
+                // Exactly 0750 (as iceoryx2 makes it), whatever the umask.
                 let _ =
-                    std::fs::set_permissions(&root_trimmed, std::fs::Permissions::from_mode(0o755));
+                    std::fs::set_permissions(&root_trimmed, std::fs::Permissions::from_mode(0o750));
             }
             // Someone made it in the meantime: it is checked below like any other.
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
@@ -212,7 +212,7 @@ mod tests {
         check_ipc_dirs(&cfg).unwrap();
         let m = std::fs::metadata(&d).unwrap();
         assert_eq!(m.uid(), euid());
-        assert_eq!(m.permissions().mode() & 0o777, 0o755);
+        assert_eq!(m.permissions().mode() & 0o777, 0o750);
         let _ = std::fs::remove_dir_all(&d);
     }
 

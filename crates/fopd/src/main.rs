@@ -274,9 +274,14 @@ fn run(a: &RunArgs) -> Result<ExitCode, String> {
         if let Ok(Ok(_)) = rx.recv() {
             if cfg.foxglove_ws.is_some() {
                 eprintln!(
-                    "fopd: live Foxglove view on ws://{}:{}",
+                    "fopd: live Foxglove view on ws://{}:{}{}",
                     cfg.foxglove_host,
-                    live_port.load(std::sync::atomic::Ordering::Acquire)
+                    live_port.load(std::sync::atomic::Ordering::Acquire),
+                    if cfg.foxglove_token_file.is_some() {
+                        " (viewers add ?token=TOKEN, the token of --foxglove-token-file)"
+                    } else {
+                        ""
+                    }
                 );
             }
             eprintln!(

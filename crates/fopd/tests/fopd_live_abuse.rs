@@ -113,7 +113,12 @@ fn live_port(d: &DaemonProcess) -> u16 {
         .iter()
         .find(|l| l.contains("live Foxglove view on ws://"))
         .expect("the daemon names the live view's address");
-    line.rsplit(':').next().unwrap().trim().parse().unwrap()
+    let after = &line[line.find("ws://").unwrap() + 5..];
+    let port: String = after[after.find(':').unwrap() + 1..]
+        .chars()
+        .take_while(char::is_ascii_digit)
+        .collect();
+    port.parse().unwrap()
 }
 
 /// The hostile-viewer test of the issue: under a 512-descriptor limit, 1000 idle TCP

@@ -258,9 +258,23 @@ class FopdClient:
     """A blocking client holding one session (a registered grasp). Use it as a context
     manager, or call ``close()``: closing unregisters the session at once."""
 
-    def __init__(self, service: str = "fopd", timeout: float = 2.0, connect_timeout: float = 20.0):
+    def __init__(self, service: str = "fopd", timeout: float = 2.0, connect_timeout: float = 20.0,
+                 ipc_root=None):
+        """``ipc_root``: the daemon's iceoryx2 root directory (its ``--ipc-root``; None:
+        iceoryx2's default, ``/tmp/iceoryx2/``). The client must run as the daemon's user:
+        iceoryx2 shares memory only between processes of one user."""
         self.timeout = timeout
-        self.node = iox2.NodeBuilder.new().create(iox2.ServiceType.Ipc)
+        builder = iox2.NodeBuilder.new()
+        if ipc_root is not None:
+            cfg = iox2.config.default()
+            cfg.global_cfg.root_path = iox2.Path.new(str(ipc_root).rstrip("/") + "/")
+            builder = builder.config(cfg)
+        try:
+            self.node = builder.create(iox2.ServiceType.Ipc)
+        except Exception as e:
+            raise FopdError(f"cannot create an iceoryx2 node ({e}); if the daemon runs as another "
+                            "user, run this client as that user (iceoryx2 shares memory only "
+                            "between processes of one user)") from e
         deadline = time.monotonic() + connect_timeout
         while True:
             try:

@@ -132,13 +132,18 @@ fn deliver(
     Ok(())
 }
 
-/// Reads everything the viewer sent; `Ok(true)` if it sent anything.
+/// Messages read from a viewer per round, so one that floods the daemon with messages
+/// cannot keep its thread from its other work.
+const READS_PER_ROUND: usize = 64;
+
+/// Reads what the viewer sent (at most [`READS_PER_ROUND`] messages); `Ok(true)` if it sent
+/// anything.
 fn read_all(
     ws: &mut WebSocket<TcpStream>,
     subscriptions: &mut Vec<(u32, u64)>,
 ) -> Result<bool, ()> {
     let mut heard = false;
-    loop {
+    for _ in 0..READS_PER_ROUND {
         match ws.read() {
             Ok(Message::Text(t)) => {
                 heard = true;
@@ -164,4 +169,5 @@ fn read_all(
             Err(_) => return Err(()),
         }
     }
+    Ok(heard)
 }
