@@ -46,10 +46,12 @@ fn check_result(problem: &fop::Problem, r: &Value) {
         "dual",
         "newton_steps",
         "solve_time_us",
+        "outcome",
     ] {
         assert!(r.get(k).is_some(), "missing {k} in {r}");
     }
-    match r["status"].as_str().unwrap() {
+    let status = r["status"].as_str().unwrap();
+    match r["outcome"].as_str().unwrap() {
         "optimal" => {
             let value = r["value"].as_f64().unwrap();
             let lb = r["lower_bound"].as_f64().unwrap();
@@ -96,11 +98,18 @@ fn check_result(problem: &fop::Problem, r: &Value) {
             }
         }
         "infeasible" => {
+            assert!(
+                matches!(status, "infeasible" | "practically_infeasible"),
+                "{r}"
+            );
             assert!(r["value"].is_null() && r["forces"].is_null(), "{r}");
             assert_eq!(arr(&r["dual"]).len(), 6);
         }
         "error" => assert!(r["error"].is_string()),
-        other => panic!("unknown status {other}"),
+        other => panic!("unknown outcome {other}"),
+    }
+    if r["outcome"] == "optimal" {
+        assert_eq!(status, "optimal");
     }
 }
 
@@ -121,7 +130,7 @@ fn generated_scenes_solve_to_forces_that_hold_the_object() {
     for (p, r) in problems.iter().zip(&rs) {
         check_result(p, r);
         *statuses
-            .entry(r["status"].as_str().unwrap().to_string())
+            .entry(r["outcome"].as_str().unwrap().to_string())
             .or_insert(0) += 1;
     }
     let errors = statuses.get("error").copied().unwrap_or(0);
@@ -364,4 +373,133 @@ fn each_answer_comes_out_before_the_next_problem_is_written() {
     let o = child.wait_with_output().unwrap();
     reader.join().unwrap();
     assert_eq!(code(&o), 0, "{}", stderr(&o));
+}
+
+/// Issue 19 failure 4: `fop solve` buffered an unterminated line without limit (`yes | tr -d
+/// '\n' | fop solve -` reached 3.1 GB). A 400 MB line without a newline, then a problem:
+/// the long line is answered `line 1: longer than 16 MB` before it ends, the problem on
+/// line 2 is solved, and the process never holds more than a fraction of the long line
+/// (its peak resident size, from wait4, stays below 200 MB).
+#[test]
+// The child is reaped by wait4 (for its peak resident size), not by Child::wait.
+#[allow(clippy::zombie_processes)]
+fn a_line_over_the_limit_is_answered_and_memory_stays_bounded() {
+    use std::io::{BufRead, BufReader, Write};
+    let mut child = spawn_solve_stdin();
+    let mut input = child.stdin.take().unwrap();
+    let problem = r#"{"name": "after", "contacts": [{"position": [0.05, 0, 0], "normal": [-1, 0, 0], "mu": 0.5}, {"position": [-0.05, 0, 0], "normal": [1, 0, 0], "mu": 0.5}, {"position": [0, 0.05, 0], "normal": [0, -1, 0], "mu": 0.5}], "wrench": [0, 0, -9.81, 0, 0, 0]}"#;
+    let feeder = std::thread::spawn(move || {
+        let block = vec![b'x'; 1 << 20];
+        for _ in 0..400 {
+            if input.write_all(&block).is_err() {
+                return;
+            }
+        }
+        let _ = input.write_all(b"\n");
+        let _ = input.write_all(problem.as_bytes());
+        let _ = input.write_all(b"\n");
+    });
+    // The error record of line 1 arrives while the line is still being written.
+    let mut out = BufReader::new(child.stdout.take().unwrap());
+    let mut first = String::new();
+    out.read_line(&mut first).unwrap();
+    let r: Value = serde_json::from_str(&first).unwrap();
+    assert_eq!(r["line"], 1, "{r}");
+    assert_eq!(r["status"], "error");
+    assert_eq!(r["error"], "line 1: longer than 16 MB");
+    let mut second = String::new();
+    out.read_line(&mut second).unwrap();
+    let r: Value = serde_json::from_str(&second).unwrap();
+    assert_eq!(
+        (r["line"].as_u64(), r["name"].as_str()),
+        (Some(2), Some("after")),
+        "{r}"
+    );
+    assert_eq!(r["status"], "optimal");
+    feeder.join().unwrap();
+    let mut rest = String::new();
+    assert_eq!(
+        out.read_line(&mut rest).unwrap(),
+        0,
+        "one record per line: {rest}"
+    );
+    // SAFETY: wait4 on our own child, with valid pointers to a status and an rusage.
+    let (status, usage) = unsafe {
+        let mut status = 0;
+        let mut usage: libc::rusage = std::mem::zeroed();
+        let pid = libc::wait4(child.id() as i32, &mut status, 0, &mut usage);
+        assert_eq!(pid, child.id() as i32);
+        (status, usage)
+    };
+    assert!(libc::WIFEXITED(status), "fop solve died by a signal");
+    assert_eq!(libc::WEXITSTATUS(status), 2, "bad input exits 2");
+    let peak_mb = usage.ru_maxrss / 1024;
+    eprintln!("fop solve peak resident size: {peak_mb} MB for a 400 MB line");
+    assert!(peak_mb < 200, "peak resident size {peak_mb} MB");
+}
+
+/// The same through a file: `fop solve FILE` whose first line is over the limit still
+/// answers every later line.
+#[test]
+fn a_first_line_over_the_limit_makes_the_input_json_lines() {
+    let dir = common::temp_path("long-first-line");
+    let _ = std::fs::create_dir_all(&dir);
+    let path = dir.join("long.jsonl");
+    let mut text = "[".repeat(17 * 1024 * 1024);
+    text.push('\n');
+    text.push_str(r#"{"contacts": [], "wrench": [0, 0, -1, 0, 0, 0]}"#);
+    text.push('\n');
+    std::fs::write(&path, text).unwrap();
+    let o = fop(&["solve", path.to_str().unwrap()], b"");
+    let rs = results(&o);
+    assert_eq!(rs.len(), 2, "{}", stderr(&o));
+    assert_eq!(rs[0]["error"], "line 1: longer than 16 MB");
+    assert_eq!(rs[1]["line"], 2);
+    assert!(
+        rs[1]["error"].as_str().unwrap().contains("contacts"),
+        "{}",
+        rs[1]
+    );
+    assert_eq!(code(&o), 2);
+    assert!(
+        stderr(&o).contains("line 1: longer than 16 MB"),
+        "{}",
+        stderr(&o)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 19 failure 8: `fop solve` printed a coarse `status` ("infeasible" for a practically
+/// infeasible grasp) beside `solver_status`, while Python's `Solution.status` was the fine
+/// one. Now `status` is the solver's own status name, as in Python and the daemon client,
+/// and the coarse class is `outcome` (`fop_models::result::outcome`, whose unit test covers
+/// the practically infeasible case).
+#[test]
+fn status_is_the_solvers_own_name_and_outcome_the_class() {
+    let names: Vec<(&str, fop::Status)> = (0u8..=7)
+        .filter_map(fop::Status::from_u8)
+        .map(|s| (s.name(), s))
+        .collect();
+    let path = common::case_file("grasp-point.jsonl");
+    let o = fop(&["solve", path.to_str().unwrap()], b"");
+    let rs = results(&o);
+    assert_eq!(rs.len(), 300);
+    for r in &rs {
+        assert!(r.get("solver_status").is_none(), "{r}");
+        let status = r["status"].as_str().unwrap();
+        let (_, s) = names
+            .iter()
+            .find(|(n, _)| *n == status)
+            .unwrap_or_else(|| panic!("not a solver status: {r}"));
+        assert_eq!(r["outcome"], fop_models::result::outcome(*s), "{r}");
+    }
+    let infeasible = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../examples/problems/infeasible.json");
+    let o = fop(&["solve", infeasible.to_str().unwrap()], b"");
+    let r = &results(&o)[0];
+    assert_eq!(
+        (r["status"].as_str(), r["outcome"].as_str()),
+        (Some("infeasible"), Some("infeasible")),
+        "{r}"
+    );
 }
