@@ -456,6 +456,11 @@ extern "C" {
 // The library version (`"0.1.0"`), a static string.
 const char *fop_version(void);
 
+// Prepares the calling thread for the realtime calls: fills its block lists (see
+// `fop_client_register`, which does this for the thread that registers). Call it once on a
+// realtime thread that did not register the grasp itself. Allocates.
+void fop_prepare_thread(void);
+
 // Default client options: service `"fopd"`, event wait, 100 ms solve timeout, 2 s register
 // timeout, 5 s connect timeout.
 struct FopClientOptions fop_client_options_default(void);
@@ -479,7 +484,9 @@ void fop_client_free(struct FopClient *client);
 // `problem` with `settings` (NULL = defaults) and solves it once for the problem's wrench;
 // that answer goes to `out` (if not NULL). `object_size` (NULL or 3 numbers, metres) is the
 // object's box for the daemon's Foxglove scene. Registering again replaces the grasp. This
-// call allocates; everything after it does not (see the module notes in the header).
+// call allocates, and fills the calling thread's block cache for the requests to come (run
+// the control loop on this thread, or call `fop_prepare_thread` on the loop's thread);
+// everything after it allocates nothing (see ALLOCATION AND REALTIME in the header).
 //
 // # Safety
 // `client`, `problem` NULL or valid; `settings` NULL or valid; `object_size` NULL or 3

@@ -248,7 +248,9 @@ pub unsafe extern "C" fn fop_client_free(client: *mut FopClient) {
 /// `problem` with `settings` (NULL = defaults) and solves it once for the problem's wrench;
 /// that answer goes to `out` (if not NULL). `object_size` (NULL or 3 numbers, metres) is the
 /// object's box for the daemon's Foxglove scene. Registering again replaces the grasp. This
-/// call allocates; everything after it does not (see the module notes in the header).
+/// call allocates, and fills the calling thread's block cache for the requests to come (run
+/// the control loop on this thread, or call `fop_prepare_thread` on the loop's thread);
+/// everything after it allocates nothing (see ALLOCATION AND REALTIME in the header).
 ///
 /// # Safety
 /// `client`, `problem` NULL or valid; `settings` NULL or valid; `object_size` NULL or 3
@@ -298,6 +300,7 @@ pub unsafe extern "C" fn fop_client_register(
             .register_with_object(&p.problem, &settings, size)
             .map(|_| ());
         map(c, r)?;
+        crate::alloc::prime();
         emit(c, out);
         Ok(())
     })

@@ -10,6 +10,7 @@
 //! `catch_unwind`: no Rust panic crosses the boundary. The ownership and thread rules are
 //! at the top of the header (`cbindgen.toml`'s `header`).
 
+pub mod alloc;
 pub mod client;
 pub mod error;
 pub mod family;
