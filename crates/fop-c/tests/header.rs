@@ -1,5 +1,7 @@
 //! The committed header `include/fop.h` is exactly what cbindgen generates from the crate
-//! now. `FOP_C_BLESS=1 cargo test -p fop-c --test header` rewrites it.
+//! now. `FOP_C_BLESS=1 cargo test -p fop-c --test header` rewrites it;
+//! `FOP_C_HEADER_OUT=FILE` writes the generated header to FILE as well (scripts/c-package-test.sh
+//! diffs it against the committed one).
 
 use std::path::PathBuf;
 
@@ -15,6 +17,9 @@ fn committed_header_matches_cbindgen() {
     let mut generated = Vec::new();
     bindings.write(&mut generated);
     let generated = String::from_utf8(generated).expect("UTF-8 header");
+    if let Some(out) = std::env::var_os("FOP_C_HEADER_OUT") {
+        std::fs::write(&out, &generated).expect("write FOP_C_HEADER_OUT");
+    }
     let path = dir.join("include/fop.h");
     if std::env::var_os("FOP_C_BLESS").is_some() {
         std::fs::write(&path, &generated).expect("write include/fop.h");

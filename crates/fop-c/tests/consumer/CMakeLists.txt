@@ -1,0 +1,52 @@
+# The acceptance project of the C package: a project outside the repository that finds the
+# installed package with find_package(fop), links it, solves the example problems (and checks
+# them bit for bit against the Rust `fop` command) and counts the fopd client's allocations
+# and locks after registration. scripts/c-package-test.sh copies it out of the tree and runs:
+#   cmake -S . -B build -DCMAKE_PREFIX_PATH=PREFIX -DFOP_PROBLEMS=DIR -DFOP_CLI=fop \
+#         -DFOPD_SERVICE=NAME
+#   cmake --build build && ctest --test-dir build
+cmake_minimum_required(VERSION 3.16)
+project(fop_consumer LANGUAGES C CXX)
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+
+find_package(fop 0.1 CONFIG REQUIRED)
+find_package(Eigen3 3.3 CONFIG QUIET)
+find_package(Python3 COMPONENTS Interpreter REQUIRED)
+
+add_executable(problems_check problems_check.cpp)
+target_link_libraries(problems_check PRIVATE fop::fop)
+target_compile_options(problems_check PRIVATE -Wall -Wextra -Werror -pedantic)
+if(TARGET Eigen3::Eigen)
+  # The same program through fop.hpp's Eigen overloads.
+  add_executable(problems_check_eigen problems_check.cpp)
+  target_link_libraries(problems_check_eigen PRIVATE fop::fop Eigen3::Eigen)
+endif()
+
+add_executable(client_rt client_rt.c)
+target_link_libraries(client_rt PRIVATE fop::fop ${CMAKE_DL_LIBS} m)
+
+set(FOP_PROBLEMS "" CACHE PATH "The examples/problems folder of the fop repository")
+set(FOP_CLI "" CACHE FILEPATH "The Rust `fop` command, the reference of the comparison")
+set(FOPD_SERVICE "" CACHE STRING "Service name of a running fopd")
+enable_testing()
+if(FOP_PROBLEMS AND FOP_CLI)
+  file(GLOB problems ${FOP_PROBLEMS}/*.json ${FOP_PROBLEMS}/*.jsonl)
+  list(SORT problems)
+  set(variants problems_check)
+  if(TARGET problems_check_eigen)
+    list(APPEND variants problems_check_eigen)
+  endif()
+  foreach(v ${variants})
+    add_test(NAME ${v} COMMAND ${v} ${CMAKE_BINARY_DIR}/${v}.jsonl ${problems})
+    set_tests_properties(${v} PROPERTIES FIXTURES_SETUP ${v}_out)
+    add_test(NAME ${v}_matches_rust
+      COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/compare.py ${FOP_CLI}
+              ${CMAKE_BINARY_DIR}/${v}.jsonl ${problems})
+    set_tests_properties(${v}_matches_rust PROPERTIES FIXTURES_REQUIRED ${v}_out)
+  endforeach()
+endif()
+if(FOPD_SERVICE)
+  add_test(NAME client_rt_spin COMMAND client_rt ${FOPD_SERVICE} spin 2000)
+  add_test(NAME client_rt_event COMMAND client_rt ${FOPD_SERVICE} event 2000)
+endif()
