@@ -140,7 +140,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .map(|f| [f[0], f[1], f[2]])
             .collect::<Vec<_>>()
     );
-    client.unregister()?;
+    // A late unregister is not a failure of the loop: the daemon frees the slot when the
+    // client's port closes.
+    if let Err(e) = client.unregister() {
+        eprintln!("unregister: {e}");
+    }
     if let Some((stop, thread)) = own {
         stop.stop();
         if let Ok(Ok(summary)) = thread.join()

@@ -125,7 +125,10 @@ int main(int argc, char** argv) {
     for (std::size_t i = 0; i < r.num_contacts; ++i)
       std::printf(" [%.3f %.3f %.3f]", r.forces[i][0], r.forces[i][1], r.forces[i][2]);
     std::printf("\n");
-    client.unregister();
+    // A late unregister is not a failure of the loop: the daemon frees the slot when the
+    // client's port closes (the destructor).
+    if (fop_client_unregister(client.get()) != FOP_OK)
+      std::fprintf(stderr, "unregister: %s\n", fop::last_error_message());
     // Success: no errors and answers came (how many cycles went without a fresh answer on a
     // loaded machine is reported above, not judged here).
     return (errors == 0 && answered > 0) ? 0 : 1;

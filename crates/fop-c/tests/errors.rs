@@ -397,7 +397,8 @@ fn array_problems_check_lengths_and_values() {
 fn bad_settings_name_the_setting() {
     let (code, p) = new_problem(&pinch(), &W);
     assert_eq!(code, FOP_OK);
-    let cases: [(fn(&mut FopSettings), &str, &str); 6] = [
+    type Change = fn(&mut FopSettings);
+    let cases: [(Change, &str, &str); 6] = [
         (|s| s.rel_tol = 0.0, "settings.rel_tol", "[1e-10, 0.5]"),
         (|s| s.rel_tol = f64::NAN, "settings.rel_tol", "[1e-10, 0.5]"),
         (|s| s.abs_tol = -1.0, "settings.abs_tol", "positive"),
