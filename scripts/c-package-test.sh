@@ -78,6 +78,17 @@ for project in examples/c examples/cpp crates/fop-c/tests/consumer; do
   ctest --test-dir "$work/$name-build" --output-on-failure
 done
 
+echo "== the README's C++ example, against the installed package (with and without Eigen)"
+sed -n '/^## C and C++/,/^## The command line/p' README.md \
+  | sed -n '/^```cpp$/,/^```$/p' | sed '1d;$d' > "$work/readme.cpp"
+[ -s "$work/readme.cpp" ] || { echo "no C++ block in the README's C and C++ section" >&2; exit 1; }
+g++ -std=c++17 -Wall -Wextra -Werror -I"$prefix/include" "$work/readme.cpp" -L"$prefix/lib" \
+  -lfop -Wl,-rpath,"$prefix/lib" -o "$work/readme"
+"$work/readme"
+g++ -std=c++17 -Wall -Wextra -Werror -I"$prefix/include" -I/usr/include/eigen3 \
+  "$work/readme.cpp" -L"$prefix/lib" -lfop -Wl,-rpath,"$prefix/lib" -o "$work/readme_eigen"
+"$work/readme_eigen"
+
 echo "== pkg-config"
 export PKG_CONFIG_PATH="$prefix/lib/pkgconfig"
 # shellcheck disable=SC2046

@@ -181,14 +181,18 @@ struct Contact : FopContact {
   }
   bool is_soft() const noexcept { return (flags & FOP_CONTACT_SOFT) != 0; }
 #ifdef FOP_HAS_EIGEN
-  static Contact point(const Eigen::Vector3d& position, const Eigen::Vector3d& normal, double mu) {
-    return point(Vec3{position[0], position[1], position[2]},
-                 Vec3{normal[0], normal[1], normal[2]}, mu);
+  // Templates, so that a braced list such as {0.0, 0.0, 1.0} still picks the Vec3 forms.
+  template <typename P, typename N>
+  static Contact point(const Eigen::MatrixBase<P>& position, const Eigen::MatrixBase<N>& normal,
+                       double mu) {
+    return point(Vec3{position(0), position(1), position(2)},
+                 Vec3{normal(0), normal(1), normal(2)}, mu);
   }
-  static Contact soft(const Eigen::Vector3d& position, const Eigen::Vector3d& normal, double mu,
-                      double gamma) {
-    return soft(Vec3{position[0], position[1], position[2]},
-                Vec3{normal[0], normal[1], normal[2]}, mu, gamma);
+  template <typename P, typename N>
+  static Contact soft(const Eigen::MatrixBase<P>& position, const Eigen::MatrixBase<N>& normal,
+                      double mu, double gamma) {
+    return soft(Vec3{position(0), position(1), position(2)},
+                Vec3{normal(0), normal(1), normal(2)}, mu, gamma);
   }
 #endif
 };
@@ -439,8 +443,12 @@ class Solver {
     return c;
   }
 #ifdef FOP_HAS_EIGEN
-  void set_wrench(const Eigen::Matrix<double, 6, 1>& w) {
-    detail::check(fop_solver_set_wrench(s_.get(), w.data()));
+  /// Any Eigen vector of 6 (a template, so a braced list still picks the std::array form).
+  template <typename D>
+  void set_wrench(const Eigen::MatrixBase<D>& w) {
+    if (w.size() != 6) throw Error(Code::Length, "wrench", -1, "wrench: needs 6 numbers");
+    const Eigen::Matrix<double, 6, 1> v = w;
+    detail::check(fop_solver_set_wrench(s_.get(), v.data()));
   }
   /// Local forces as an M x 4 matrix (row i: f_x, f_y, f_z, tau of contact i).
   Eigen::Matrix<double, Eigen::Dynamic, 4, Eigen::RowMajor> forces_local_matrix() const {
@@ -566,11 +574,18 @@ class Client {
   /// Releases the session now (blocking). The destructor does it without waiting.
   void unregister() { detail::check(fop_client_unregister(c_.get())); }
 #ifdef FOP_HAS_EIGEN
-  Code solve(const Eigen::Matrix<double, 6, 1>& w, Response& out) noexcept {
-    return detail::code(fop_client_solve(c_.get(), w.data(), &out));
+  /// Any Eigen vector of 6; Code::Length otherwise. No allocation (fixed-size copy).
+  template <typename D>
+  Code solve(const Eigen::MatrixBase<D>& w, Response& out) noexcept {
+    if (w.size() != 6) return Code::Length;
+    const Eigen::Matrix<double, 6, 1> v = w;
+    return detail::code(fop_client_solve(c_.get(), v.data(), &out));
   }
-  Code send(const Eigen::Matrix<double, 6, 1>& w) noexcept {
-    return detail::code(fop_client_send(c_.get(), w.data()));
+  template <typename D>
+  Code send(const Eigen::MatrixBase<D>& w) noexcept {
+    if (w.size() != 6) return Code::Length;
+    const Eigen::Matrix<double, 6, 1> v = w;
+    return detail::code(fop_client_send(c_.get(), v.data()));
   }
 #endif
   FopClient* get() noexcept { return c_.get(); }
