@@ -562,6 +562,13 @@ class Client {
     return detail::code(fop_client_solve_at(c_.get(), w.data(), pose.data(), &out));
   }
   Code send(const Wrench& w) noexcept { return detail::code(fop_client_send(c_.get(), w.data())); }
+  /// Pointer-and-length forms: `len` must be 6 (Code::Length otherwise).
+  Code send(const double* w, std::size_t len) noexcept {
+    return len == 6 ? detail::code(fop_client_send(c_.get(), w)) : Code::Length;
+  }
+  Code solve(const double* w, std::size_t len, Response& out) noexcept {
+    return len == 6 ? detail::code(fop_client_solve(c_.get(), w, &out)) : Code::Length;
+  }
   Code send_at(const Wrench& w, const Pose& pose) noexcept {
     return detail::code(fop_client_send_at(c_.get(), w.data(), pose.data()));
   }
