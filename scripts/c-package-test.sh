@@ -5,8 +5,8 @@
 #     fresh prefix;
 #  3. three consumer projects are copied out of the repository and built against that prefix
 #     with find_package(fop) (examples/c, examples/cpp, crates/fop-c/tests/consumer), and
-#     ctest runs them: every example problem solved from C and C++ (bit for bit against the
-#     Rust `fop` command, with and without fop.hpp's Eigen overloads), the static library,
+#     ctest runs them: every example problem and every corpus line solved from C++ (bit for
+#     bit against the Rust `fop` command, with and without fop.hpp's Eigen overloads), the static library,
 #     valgrind memcheck of examples/c/one_grasp.c, hand_closure, the 1 kHz C++ controller
 #     and the counted no-allocation / no-lock client loop against a running fopd;
 #  4. a program built with pkg-config alone.
@@ -73,7 +73,7 @@ for project in examples/c examples/cpp crates/fop-c/tests/consumer; do
   cp -r "$project" "$work/$name-src"
   cmake -S "$work/$name-src" -B "$work/$name-build" -DCMAKE_BUILD_TYPE=Release \
     -DCMAKE_PREFIX_PATH="$prefix" -DFOP_PROBLEMS="$repo/examples/problems" \
-    -DFOP_CLI="$fop_cli" -DFOPD_SERVICE="$service" >/dev/null
+    -DFOP_CLI="$fop_cli" -DFOP_CORPORA="$repo/tests/data" -DFOPD_SERVICE="$service" >/dev/null
   cmake --build "$work/$name-build" -j 2
   ctest --test-dir "$work/$name-build" --output-on-failure
 done

@@ -31,6 +31,7 @@ target_link_libraries(client_rt PRIVATE fop::fop ${CMAKE_DL_LIBS} m)
 
 set(FOP_PROBLEMS "" CACHE PATH "The examples/problems folder of the fop repository")
 set(FOP_CLI "" CACHE FILEPATH "The Rust `fop` command, the reference of the comparison")
+set(FOP_CORPORA "" CACHE PATH "The tests/data folder of the fop repository (reference corpora)")
 set(FOPD_SERVICE "" CACHE STRING "Service name of a running fopd")
 enable_testing()
 if(FOP_PROBLEMS AND FOP_CLI)
@@ -48,6 +49,18 @@ if(FOP_PROBLEMS AND FOP_CLI)
               ${CMAKE_BINARY_DIR}/${v}.jsonl ${problems})
     set_tests_properties(${v}_matches_rust PROPERTIES FIXTURES_REQUIRED ${v}_out)
   endforeach()
+endif()
+if(FOP_CORPORA AND FOP_CLI)
+  # Every line of the reference corpora, from C++ through the installed library, against the
+  # Rust `fop` command.
+  file(GLOB corpora ${FOP_CORPORA}/*.jsonl)
+  list(SORT corpora)
+  add_test(NAME corpora_check COMMAND problems_check ${CMAKE_BINARY_DIR}/corpora.jsonl ${corpora})
+  set_tests_properties(corpora_check PROPERTIES FIXTURES_SETUP corpora_out)
+  add_test(NAME corpora_match_rust
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/compare.py ${FOP_CLI}
+            ${CMAKE_BINARY_DIR}/corpora.jsonl ${corpora})
+  set_tests_properties(corpora_match_rust PROPERTIES FIXTURES_REQUIRED corpora_out)
 endif()
 if(TARGET eigen_overloads)
   add_test(NAME eigen_overloads COMMAND eigen_overloads)
