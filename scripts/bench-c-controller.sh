@@ -23,7 +23,8 @@ scripts/install-c.sh --prefix "$work/prefix" >/dev/null
 cmake -S examples/cpp -B "$work/cpp" -DCMAKE_BUILD_TYPE=Release \
   -DCMAKE_PREFIX_PATH="$work/prefix" >/dev/null
 cmake --build "$work/cpp" --target controller >/dev/null
-target="${CARGO_TARGET_DIR:-target}/release"
+target="$(cargo metadata --format-version 1 --no-deps \
+  | python3 -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')/release"
 
 svc="fop-c-bench-$$"
 "$target/fopd" run --service "$svc" --mode event --no-log >"$work/fopd.log" 2>&1 &

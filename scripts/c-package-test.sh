@@ -53,13 +53,13 @@ echo "== install into a fresh prefix"
 prefix="$work/prefix"
 scripts/install-c.sh --prefix "$prefix"
 cargo build --release --locked --quiet -p fop-cli -p fopd
-target="${CARGO_TARGET_DIR:-target}/release"
-fop_cli="$repo/$target/fop"
-[ -x "$fop_cli" ] || fop_cli="$target/fop"
+target="$(cargo metadata --format-version 1 --no-deps \
+  | python3 -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')/release"
+fop_cli="$target/fop"
 
 echo "== a running fopd"
 service="fop-c-ci-$$"
-"$repo/$target/fopd" run --service "$service" --mode event --no-log >"$work/fopd.log" 2>&1 &
+"$target/fopd" run --service "$service" --mode event --no-log >"$work/fopd.log" 2>&1 &
 fopd_pid=$!
 for _ in $(seq 1 100); do
   grep -q "serving" "$work/fopd.log" 2>/dev/null && break

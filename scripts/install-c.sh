@@ -47,7 +47,8 @@ fi
 # For CMake: the same list without -l, separated by semicolons.
 native_cmake="$(printf '%s\n' $native | sed -n 's/^-l//p' | tr '\n' ';' | sed 's/;$//')"
 
-target="${CARGO_TARGET_DIR:-target}/release"
+target="$(cargo metadata --format-version 1 --no-deps \
+  | python3 -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')/release"
 mkdir -p "$prefix/include" "$prefix/lib/cmake/fop" "$prefix/lib/pkgconfig"
 install -m 644 crates/fop-c/include/fop.h crates/fop-c/include/fop.hpp "$prefix/include/"
 install -m 755 "$target/libfop_c.so" "$prefix/lib/libfop.so.$version"
