@@ -588,9 +588,9 @@ mod tests {
         s[2] = Vector4::new(0.5, 0.6, 0.0, 0.0);
         let e = Vector4::new(1.0, 0.0, 0.0, 0.0);
         let (_, ok) = LaneNt::new(&from_lanes(&s, e), &from_lanes(&z, e), 4);
-        assert_eq!(ok.0, [true, true, false, true]);
+        assert_eq!(ok.0.map(|m| m != 0), [true, true, false, true]);
         let (_, ok) = LaneFrame::new(&from_lanes(&s, e), 4);
-        assert_eq!(ok.0, [true, true, false, true]);
+        assert_eq!(ok.0.map(|m| m != 0), [true, true, false, true]);
     }
 
     #[test]
@@ -628,7 +628,7 @@ mod tests {
                 }
             }
             if let Some(sc) = sr.cholesky_r(5) {
-                assert!(ok.0[l]);
+                assert!(ok.lane(l));
                 for i in 0..5 {
                     for j in i..5 {
                         let (a, b) = (r[i][j].0[l], sc[i][j]);

@@ -124,37 +124,6 @@ impl<const N: usize> Nt<N> {
         }
     }
 
-    /// W = I (the scaling of s = z = e).
-    pub fn identity() -> Self {
-        Self::from_point(&Self::e(), 1.0)
-    }
-
-    /// W⁻² written out: η⁻²(2ŵŵᵀ − J) with ŵ = Jw̄, that is η⁻² [c, −ŝûᵀ; −ŝû, I + (c − 1)ûûᵀ]
-    /// with c = cosh 2θ, ŝ = sinh 2θ. Accurate while e^θ is moderate (its entries grow like
-    /// e^{2θ} while its smallest eigenvalue falls like e^{−2θ}).
-    #[inline(always)]
-    pub fn inv2_matrix(&self) -> nalgebra::SMatrix<f64, N, N> {
-        let (a, _, _) = self.pow[3];
-        let (e, ie) = (self.ep, 1.0 / self.ep);
-        let half_sinh = 0.5 * (e - ie);
-        let cosh2 = 0.5 * (e * e + ie * ie);
-        let sinh2 = 0.5 * (e * e - ie * ie);
-        // c − 1 = 2 sinh²θ, without the cancellation of cosh 2θ − 1 for small θ.
-        let cm1 = 2.0 * half_sinh * half_sinh;
-        let mut m = nalgebra::SMatrix::<f64, N, N>::zeros();
-        m[(0, 0)] = a * cosh2;
-        for j in 1..N {
-            let v = -a * sinh2 * self.u[j];
-            m[(0, j)] = v;
-            m[(j, 0)] = v;
-            for k in 1..N {
-                m[(j, k)] = a * cm1 * self.u[j] * self.u[k];
-            }
-            m[(j, j)] += a;
-        }
-        m
-    }
-
     /// The scaling of s, z ∈ int Q; None if either is not strictly inside.
     #[inline(always)]
     pub fn new(s: &SVector<f64, N>, z: &SVector<f64, N>) -> Option<Self> {
@@ -444,14 +413,6 @@ pub(crate) struct StepFrame<const N: usize> {
 }
 
 impl<const N: usize> StepFrame<N> {
-    /// The frame of e.
-    pub fn identity() -> Self {
-        Self {
-            rotation: Nt::identity(),
-            inv_r: 1.0,
-        }
-    }
-
     /// The frame of λ ∈ int Q; None if λ is not strictly inside.
     #[inline(always)]
     pub fn new(lambda: &SVector<f64, N>) -> Option<Self> {
