@@ -178,9 +178,8 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
     ) -> Option<f64> {
         let isa = self.isa;
         let (tau, kappa) = (self.g.tau, self.g.kappa);
-        let shared = if K::EPIGRAPH_SHARED { -1.0 } else { 0.0 };
-        // The constant solve (−c, b, −h): the coefficient of dτ.
-        let (s1, y1, c1) = self.finish_solve::<K, true>(pb, reduced, &acc.rhs1, shared, &-pb.w)?;
+        // The constant solve (−c, b, −h), the coefficient of dτ, and the predictor (σ = 0).
+        let ((s1, y1, c1), (s2, y2, c2)) = self.solve_pair::<K>(pb, reduced, acc, res)?;
         self.g.sigma1 = s1;
         self.g.y1 = y1;
         // dτ's denominator κ/τ − cᵀx₁ − bᵀy₁ − hᵀz₁ equals κ/τ + ‖W z₁‖² for an exact solve;
@@ -189,9 +188,6 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
         if !(den > 0.0 && den.is_finite()) {
             return None;
         }
-        // Predictor: σ = 0.
-        let (s2, y2, c2) =
-            self.finish_solve::<K, false>(pb, reduced, &acc.rhs2, -res.rx_sigma, &res.ry)?;
         let (dtau_a, dkappa_a) =
             self.dtau::<K>(&pb.w, res, 1.0, -tau * kappa, den, s2, &y2, &c2)?;
         let mut alpha_a = f64::INFINITY;
@@ -292,15 +288,22 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
         let isa = self.isa;
         let (sums, bs) = rhs.total();
         let (mut ds, mut dy) = reduced.solve(&sums, bs + q1s, q2, K::EPIGRAPH_SHARED)?;
+        let mut back_sums = BackSums::default();
         isa.run_fn(
             #[inline(always)]
             || {
                 each_group!(self, pb, |v, _c| walks::back::<K, CONSTANT, _, _>(
-                    v, ds, &dy
+                    v,
+                    ds,
+                    &dy,
+                    &mut back_sums
                 ))
             },
         );
-        if self.refine {
+        if !self.refine {
+            return Some((ds, dy, back_sums.total()));
+        }
+        {
             let (mut q1s, mut q2) = (q1s, *q2);
             let (mut acc_s, mut acc_y) = (ds, dy);
             let mut rhs2 = 0.0;
@@ -354,11 +357,15 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
                 );
                 let (sums, bs) = rs.total();
                 (ds, dy) = reduced.solve(&sums, bs + q1s, &q2, K::EPIGRAPH_SHARED)?;
+                let mut unused = BackSums::default();
                 isa.run_fn(
                     #[inline(always)]
                     || {
                         each_group!(self, pb, |v, _c| walks::back::<K, CONSTANT, _, _>(
-                            v, ds, &dy
+                            v,
+                            ds,
+                            &dy,
+                            &mut unused
                         ))
                     },
                 );
@@ -379,12 +386,55 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
                 ))
             },
         );
-        let totals = Totals {
-            wdz2: sums.wdz2.sum(W),
-            cx_local: sums.cx_local.sum(W),
-            hz: sums.hz.sum(W),
-        };
-        Some((ds, dy, totals))
+        Some((ds, dy, sums.total()))
+    }
+
+    /// The constant solve and the predictor's from the forward solves `prepare` made: both
+    /// reduced solves, then one walk for both back substitutions (refined one after the
+    /// other in the last iterations).
+    #[allow(clippy::type_complexity)]
+    fn solve_pair<K: Form>(
+        &mut self,
+        pb: &Problem,
+        reduced: &ReducedFactor,
+        acc: &PrepareSums,
+        res: &Residuals,
+    ) -> Option<((f64, Vector6<f64>, Totals), (f64, Vector6<f64>, Totals))> {
+        let shared = if K::EPIGRAPH_SHARED { -1.0 } else { 0.0 };
+        if self.refine {
+            let c = self.finish_solve::<K, true>(pb, reduced, &acc.rhs1, shared, &-pb.w)?;
+            let p =
+                self.finish_solve::<K, false>(pb, reduced, &acc.rhs2, -res.rx_sigma, &res.ry)?;
+            return Some((c, p));
+        }
+        let (sums1, bs1) = acc.rhs1.total();
+        let (ds1, dy1) = reduced.solve(&sums1, bs1 + shared, &-pb.w, K::EPIGRAPH_SHARED)?;
+        let (sums2, bs2) = acc.rhs2.total();
+        let (ds2, dy2) = reduced.solve(&sums2, bs2 - res.rx_sigma, &res.ry, K::EPIGRAPH_SHARED)?;
+        let mut sums = (BackSums::default(), BackSums::default());
+        self.isa.run_fn(
+            #[inline(always)]
+            || {
+                each_group!(self, pb, |v, _c| walks::back_pair::<K, _, _>(
+                    v,
+                    (ds1, &dy1),
+                    (ds2, &dy2),
+                    &mut sums
+                ))
+            },
+        );
+        Some(((ds1, dy1, sums.0.total()), (ds2, dy2, sums.1.total())))
+    }
+}
+
+impl BackSums {
+    /// The sums over every lane.
+    fn total(&self) -> Totals {
+        Totals {
+            wdz2: self.wdz2.sum(W),
+            cx_local: self.cx_local.sum(W),
+            hz: self.hz.sum(W),
+        }
     }
 }
 

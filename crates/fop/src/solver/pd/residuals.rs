@@ -152,6 +152,8 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             self.rx[k] = aty[k] - mtz_f[k];
         }
         if K::EPIGRAPH_SHARED {
+            // No local scalar: its residual is zero (the chunk may have held a sum objective).
+            self.rxu = F::zero();
             acc.mtz_sigma += mask(mtz_s);
         } else {
             self.rxu = tau - mtz_s;

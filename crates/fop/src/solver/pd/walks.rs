@@ -6,8 +6,7 @@
 //! | walk       | per chunk                                                                   |
 //! |------------|-----------------------------------------------------------------------------|
 //! | `prepare`  | last step's update, residuals, dual parts, scaling, block factor, forward solves of the constant and predictor right-hand sides |
-//! | `back`     | back substitution of one solve                                              |
-//! | `back_sums`| what dτ needs of a solve: cᵀdx, hᵀdz, ‖W dz‖²                               |
+//! | `back`     | back substitution of one solve (or of the constant and predictor solves together) and what dτ needs of it: cᵀdx, hᵀdz, ‖W dz‖² |
 //! | `step`     | the constant solve times dτ added, ds, the longest step to the boundary     |
 //! | `correct`  | the corrector's right-hand side and its forward solve                      |
 
@@ -171,6 +170,8 @@ pub(crate) fn forward_constant<K: Form, const D: usize, const NO: usize>(
     if K::EPIGRAPH_SHARED && !K::HAS_H && !any_h {
         ch.sol1.rho = zeros();
         ch.sol1.bu = F::zero();
+        ch.sol1.q1 = zeros();
+        ch.sol1.q1u = F::zero();
         return;
     }
     let q1u = if K::EPIGRAPH_SHARED {
@@ -181,68 +182,101 @@ pub(crate) fn forward_constant<K: Form, const D: usize, const NO: usize>(
     ch.forward::<K, CONSTANT>(&zeros(), q1u, sums);
 }
 
-/// The `back` walk for the constant solve (`C`) or the step's, with global steps (dσ, dy).
+/// The `back` walk for the constant solve (`C`) or the step's, with global steps (dσ, dy),
+/// adding what dτ needs of it to `acc`.
 #[inline(always)]
 pub(crate) fn back<K: Form, const C: bool, const D: usize, const NO: usize>(
     chunks: &mut [Chunk<D, NO>],
     dsigma: f64,
     dy: &Vector6<f64>,
+    acc: &mut BackSums,
 ) {
     let dy: [f64; 6] = (*dy).into();
     for ch in chunks.iter_mut() {
         ch.back::<K, C>(dsigma, &dy);
+        add_back_sums::<K, C, D, NO>(ch, acc);
     }
 }
 
-/// The sums dτ needs from the constant solve's (`C`) or the step's steps: cᵀdx's local
-/// part, hᵀdz and, for the constant solve, ‖W dz‖².
+/// The `back` walk of the constant solve and the predictor's together: (dσ, dy) of each,
+/// and what dτ needs of each.
+#[inline(always)]
+pub(crate) fn back_pair<K: Form, const D: usize, const NO: usize>(
+    chunks: &mut [Chunk<D, NO>],
+    constant: (f64, &Vector6<f64>),
+    step: (f64, &Vector6<f64>),
+    acc: &mut (BackSums, BackSums),
+) {
+    let dy1: [f64; 6] = (*constant.1).into();
+    let dy2: [f64; 6] = (*step.1).into();
+    for ch in chunks.iter_mut() {
+        ch.back::<K, CONSTANT>(constant.0, &dy1);
+        add_back_sums::<K, CONSTANT, D, NO>(ch, &mut acc.0);
+        ch.back::<K, STEP>(step.0, &dy2);
+        add_back_sums::<K, STEP, D, NO>(ch, &mut acc.1);
+    }
+}
+
+/// The sums dτ needs from the constant solve's (`C`) or the step's steps, for steps already
+/// in place (after refinement).
 #[inline(always)]
 pub(crate) fn back_sums<K: Form, const C: bool, const D: usize, const NO: usize>(
     chunks: &[Chunk<D, NO>],
     acc: &mut BackSums,
 ) {
-    let h = K::objective_h::<NO>();
-    let constant = C;
     for ch in chunks.iter() {
-        let act = ch.act;
-        let mask = |x: F| F::select(act, x, F::zero());
-        let (dz_obj, du) = if constant {
-            (&ch.obj.dz1, ch.sol1.du)
-        } else {
-            (&ch.obj.dz, ch.sol.du)
-        };
-        if !K::EPIGRAPH_SHARED {
-            acc.cx_local += mask(du);
-        }
-        let mut hz = F::zero();
-        if K::HAS_H {
-            for k in 0..NO {
-                if h[k] != 0.0 {
-                    hz += h[k] * dz_obj[k];
-                }
+        add_back_sums::<K, C, D, NO>(ch, acc);
+    }
+}
+
+/// Adds a chunk's part of the sums dτ needs: cᵀdx's local part, hᵀdz and, for the
+/// constant solve, ‖W dz‖².
+#[inline(always)]
+fn add_back_sums<K: Form, const C: bool, const D: usize, const NO: usize>(
+    ch: &Chunk<D, NO>,
+    acc: &mut BackSums,
+) {
+    let h = K::objective_h::<NO>();
+    let act = ch.act;
+    let mask = |x: F| F::select(act, x, F::zero());
+    let (dz_obj, du) = if C {
+        (&ch.obj.dz1, ch.sol1.du)
+    } else {
+        (&ch.obj.dz, ch.sol.du)
+    };
+    if !K::EPIGRAPH_SHARED {
+        acc.cx_local += mask(du);
+    }
+    let mut hz = F::zero();
+    if K::HAS_H {
+        for k in 0..NO {
+            if h[k] != 0.0 {
+                hz += h[k] * dz_obj[k];
             }
+        }
+    }
+    if ch.any_row {
+        for r in ch.rows.iter().filter(|r| r.any) {
+            hz += r.h * if C { r.dz1 } else { r.dz };
+        }
+    }
+    if K::HAS_H || ch.any_row {
+        acc.hz += mask(hz);
+    }
+    if C {
+        let w = ch.fric.nt.apply(&ch.fric.dz1, D);
+        let mut q = dot(&w, &w, D);
+        if K::OBJECTIVE_CONE {
+            let w = ch.obj.nt.apply(&ch.obj.dz1, NO);
+            q += dot(&w, &w, NO);
         }
         if ch.any_row {
             for r in ch.rows.iter().filter(|r| r.any) {
-                hz += r.h * if constant { r.dz1 } else { r.dz };
+                let w = r.w * r.dz1 * r.onf;
+                q += w * w;
             }
         }
-        acc.hz += mask(hz);
-        if constant {
-            let w = ch.fric.nt.apply(&ch.fric.dz1, D);
-            let mut q = dot(&w, &w, D);
-            if K::OBJECTIVE_CONE {
-                let w = ch.obj.nt.apply(&ch.obj.dz1, NO);
-                q += dot(&w, &w, NO);
-            }
-            if ch.any_row {
-                for r in ch.rows.iter().filter(|r| r.any) {
-                    let w = r.w * r.dz1 * r.onf;
-                    q += w * w;
-                }
-            }
-            acc.wdz2 += mask(q);
-        }
+        acc.wdz2 += mask(q);
     }
 }
 
