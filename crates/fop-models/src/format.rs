@@ -19,6 +19,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
 use crate::json::{self, Seg, render_path};
+use crate::typed;
 
 /// A problem document: one grasp force optimization problem, exactly the fields of the spec.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -270,29 +271,11 @@ impl ProblemFile {
     /// torsion > 0; max_normal > 0; min_normal ≥ 0 and ≤ max_normal; wrench box
     /// lower ≤ upper.
     pub fn validate(&self) -> Result<(), FormatError> {
-        if self.contacts.is_empty() {
-            return Err(FormatError::at(
-                &[key("contacts")],
-                "must have at least one contact",
-            ));
-        }
-        for (i, c) in self.contacts.iter().enumerate() {
-            c.validate(i)?;
-        }
-        finite_all(&self.wrench, &[key("wrench")])?;
-        if let Some(b) = &self.wrench_box {
-            finite_all(&b.lower, &[key("wrench_box"), key("lower")])?;
-            finite_all(&b.upper, &[key("wrench_box"), key("upper")])?;
-            for k in 0..6 {
-                if b.upper[k] < b.lower[k] {
-                    return Err(FormatError::at(
-                        &[key("wrench_box"), key("upper"), Seg::Index(k)],
-                        format!("{} is below lower[{k}] = {}", b.upper[k], b.lower[k]),
-                    ));
-                }
-            }
-        }
-        Ok(())
+        check_problem(
+            self.contacts.iter().map(ContactFile::to_contact),
+            &self.wrench,
+            self.wrench_box.as_ref(),
+        )
     }
 
     /// The objective, `max_force` when absent.
@@ -330,60 +313,7 @@ impl ProblemFile {
 impl ContactFile {
     /// Checks this contact's values (see [`ProblemFile::validate`]); `i` is its index.
     pub fn validate(&self, i: usize) -> Result<(), FormatError> {
-        let at = |name: &str| vec![key("contacts"), Seg::Index(i), key(name)];
-        finite_all(&self.position, &at("position"))?;
-        finite_all(&self.normal, &at("normal"))?;
-        let n_scale = max_abs(&self.normal);
-        if n_scale == 0.0 {
-            return Err(FormatError::at(
-                &at("normal"),
-                "must not be zero (it gives the direction the finger pushes)",
-            ));
-        }
-        if let Some(t) = &self.tangent {
-            finite_all(t, &at("tangent"))?;
-            let t_scale = max_abs(t);
-            if t_scale == 0.0 {
-                return Err(FormatError::at(&at("tangent"), "must not be zero"));
-            }
-            // Scale both to max-norm 1 so tiny or huge inputs neither underflow nor overflow.
-            let n = self.normal.map(|x| x / n_scale);
-            let t = t.map(|x| x / t_scale);
-            let nn = dot(&n, &n);
-            let tn = dot(&t, &n);
-            let perp2 = dot(&t, &t) - tn * tn / nn;
-            if perp2 <= 1e-18 * dot(&t, &t) {
-                return Err(FormatError::at(
-                    &at("tangent"),
-                    "must not be parallel to the normal (its projection onto the contact plane is zero)",
-                ));
-            }
-        }
-        positive(self.mu, &at("mu"))?;
-        if let Some(g) = self.torsion {
-            positive(g, &at("torsion"))?;
-        }
-        if let Some(m) = self.max_normal {
-            positive(m, &at("max_normal"))?;
-        }
-        if let Some(m) = self.min_normal {
-            finite(m, &at("min_normal"))?;
-            if m < 0.0 {
-                return Err(FormatError::at(
-                    &at("min_normal"),
-                    format!("must not be negative, got {m}"),
-                ));
-            }
-            if let Some(hi) = self.max_normal
-                && m > hi
-            {
-                return Err(FormatError::at(
-                    &at("min_normal"),
-                    format!("{m} is greater than max_normal = {hi}"),
-                ));
-            }
-        }
-        Ok(())
+        check_contact(i, &self.to_contact())
     }
 
     /// The solver's contact.
@@ -500,11 +430,63 @@ pub struct Entry {
     pub reference: Option<Value>,
 }
 
-/// Reads every problem of an input text ([`read_documents`] + [`problem_file_from_value`]).
+/// Reads every problem of an input text: as [`read_documents`] + [`problem_file_from_value`]
+/// would, with each line of a JSON Lines input read straight into its problem (no
+/// `serde_json::Value` tree; the full reader runs only to name what is wrong with a line).
 /// A corpus line `{"problem": {...}, "reference": {...}}` is accepted too: its problem is
 /// read and its reference returned alongside.
 pub fn read_problems(text: &str) -> Vec<Entry> {
+    let body = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let mut lines = body
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| (i + 1, l));
+    let Some((first_line, first)) = lines.next() else {
+        return Vec::new();
+    };
+    let mut buf = ProblemLine::new();
+    let (first_entry, complete) = line_entry(first_line, first, &mut buf);
+    let mut rest = lines.peekable();
+    if rest.peek().is_some() && !complete {
+        // A multi-line document.
+        return read_documents(text).into_iter().map(entry_of).collect();
+    }
+    let mut entries = vec![first_entry];
+    entries.extend(rest.map(|(line, l)| line_entry(line, l, &mut buf).0));
+    entries
+}
+
+/// The full reader's [`read_problems`] (every line through a `Value`), for the tests that
+/// compare the two.
+#[cfg(test)]
+pub(crate) fn read_problems_by_value(text: &str) -> Vec<Entry> {
     read_documents(text).into_iter().map(entry_of).collect()
+}
+
+/// The full reader's [`read_problem_line`], for the tests that compare the two.
+#[cfg(test)]
+pub(crate) fn read_problem_line_by_value(line: usize, text: &str) -> Entry {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    entry_of(document(line, json::parse(text)))
+}
+
+/// One line of JSON Lines as an [`Entry`] (`buf` is scratch space), and whether the line is
+/// a complete JSON value. The typed reader reads it; the full reader runs when the typed one
+/// does not accept the line, for the message (or for the rare valid line it leaves over).
+fn line_entry(line: usize, text: &str, buf: &mut ProblemLine) -> (Entry, bool) {
+    let mut reference = None;
+    if typed::read(text, buf, Some(&mut reference)) {
+        let entry = Entry {
+            line,
+            problem: Ok(buf.to_file()),
+            reference,
+        };
+        return (entry, true);
+    }
+    let parsed = json::parse(text);
+    let complete = parsed.is_ok();
+    (entry_of(document(line, parsed)), complete)
 }
 
 /// Whether `line` is a complete JSON value on its own: the first non-blank line of a JSON
@@ -515,9 +497,77 @@ pub fn is_complete_json(line: &str) -> bool {
 
 /// Reads line `line` (1-based) of a JSON Lines input, `text`, as [`read_problems`] reads
 /// each line of such an input: for reading a stream line by line.
+/// [`read_problem_line_into`] reads into reused buffers instead.
 pub fn read_problem_line(line: usize, text: &str) -> Entry {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    entry_of(document(line, json::parse(text)))
+    line_entry(line, text, &mut ProblemLine::new()).0
+}
+
+/// Reads line `line` (1-based) of a JSON Lines input, `text`, into `buf`, reusing its
+/// buffers (the contacts' `Vec` keeps its capacity): the problem [`read_problem_line`]
+/// gives, or the same error. A corpus line's `reference` is checked but not kept. On error
+/// `buf` holds anything.
+///
+/// The text is read straight into the problem (no `serde_json::Value` tree); only when that
+/// fails does the full reader run, to name the line, the contact and the field.
+pub fn read_problem_line_into(
+    line: usize,
+    text: &str,
+    buf: &mut ProblemLine,
+) -> Result<(), FormatError> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    if typed::read(text, buf, None) {
+        return Ok(());
+    }
+    let file = entry_of(document(line, json::parse(text))).problem?;
+    buf.set_file(&file);
+    Ok(())
+}
+
+/// A problem document read into reusable buffers ([`read_problem_line_into`]): the solver's
+/// problem and the rest of the document.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ProblemLine {
+    /// Optional label, echoed in results.
+    pub name: Option<String>,
+    /// The objective as written (`None` when absent; [`ProblemLine::problem`] then has
+    /// `max_force`).
+    pub objective: Option<fop::Objective>,
+    /// The solver's problem (what [`ProblemFile::to_problem`] gives).
+    pub problem: fop::Problem,
+    /// Optional box of external wrenches for worst-case analysis.
+    pub wrench_box: Option<WrenchBox>,
+}
+
+impl ProblemLine {
+    /// Empty buffers.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The problem document.
+    pub fn to_file(&self) -> ProblemFile {
+        ProblemFile {
+            name: self.name.clone(),
+            contacts: self.problem.contacts.iter().map(ContactFile::from).collect(),
+            wrench: self.problem.wrench,
+            objective: self.objective,
+            wrench_box: self.wrench_box.clone(),
+        }
+    }
+
+    /// Holds `file` (its contacts copied into the reused buffer).
+    pub fn set_file(&mut self, file: &ProblemFile) {
+        self.name.clone_from(&file.name);
+        self.objective = file.objective;
+        self.problem.contacts.clear();
+        self.problem
+            .contacts
+            .extend(file.contacts.iter().map(ContactFile::to_contact));
+        self.problem.wrench = file.wrench;
+        self.problem.objective = file.objective();
+        self.wrench_box.clone_from(&file.wrench_box);
+    }
 }
 
 /// A document's problem (and reference, for a corpus line).
@@ -653,31 +703,123 @@ fn objective_from_name(s: &str, path: &[Seg]) -> Result<fop::Objective, FormatEr
     })
 }
 
-fn finite(x: f64, path: &[Seg]) -> Result<(), FormatError> {
-    if x.is_finite() {
-        Ok(())
-    } else {
-        Err(FormatError::at(path, format!("must be finite, got {x}")))
+/// Checks a problem's values (see [`ProblemFile::validate`]) without allocating unless one is
+/// wrong: the path of a field is only built for its error.
+pub(crate) fn check_problem(
+    contacts: impl ExactSizeIterator<Item = fop::Contact>,
+    wrench: &[f64; 6],
+    wrench_box: Option<&WrenchBox>,
+) -> Result<(), FormatError> {
+    if contacts.len() == 0 {
+        return Err(FormatError::at(
+            &[key("contacts")],
+            "must have at least one contact",
+        ));
     }
-}
-
-fn finite_all(v: &[f64], path: &[Seg]) -> Result<(), FormatError> {
-    for (k, &x) in v.iter().enumerate() {
-        if !x.is_finite() {
-            let mut p = path.to_vec();
-            p.push(Seg::Index(k));
-            return finite(x, &p);
+    for (i, c) in contacts.enumerate() {
+        check_contact(i, &c)?;
+    }
+    finite_all(wrench, || vec![key("wrench")])?;
+    if let Some(b) = wrench_box {
+        finite_all(&b.lower, || vec![key("wrench_box"), key("lower")])?;
+        finite_all(&b.upper, || vec![key("wrench_box"), key("upper")])?;
+        for k in 0..6 {
+            if b.upper[k] < b.lower[k] {
+                return Err(FormatError::at(
+                    &[key("wrench_box"), key("upper"), Seg::Index(k)],
+                    format!("{} is below lower[{k}] = {}", b.upper[k], b.lower[k]),
+                ));
+            }
         }
     }
     Ok(())
 }
 
-fn positive(x: f64, path: &[Seg]) -> Result<(), FormatError> {
-    finite(x, path)?;
+/// Checks contact `i`'s values (see [`ProblemFile::validate`]); allocation-free unless one is
+/// wrong.
+pub(crate) fn check_contact(i: usize, c: &fop::Contact) -> Result<(), FormatError> {
+    let at = |name: &'static str| move || vec![key("contacts"), Seg::Index(i), key(name)];
+    finite_all(&c.position, at("position"))?;
+    finite_all(&c.normal, at("normal"))?;
+    let n_scale = max_abs(&c.normal);
+    if n_scale == 0.0 {
+        return Err(FormatError::at(
+            &at("normal")(),
+            "must not be zero (it gives the direction the finger pushes)",
+        ));
+    }
+    if let Some(t) = &c.tangent {
+        finite_all(t, at("tangent"))?;
+        let t_scale = max_abs(t);
+        if t_scale == 0.0 {
+            return Err(FormatError::at(&at("tangent")(), "must not be zero"));
+        }
+        // Scale both to max-norm 1 so tiny or huge inputs neither underflow nor overflow.
+        let n = c.normal.map(|x| x / n_scale);
+        let t = t.map(|x| x / t_scale);
+        let nn = dot(&n, &n);
+        let tn = dot(&t, &n);
+        let perp2 = dot(&t, &t) - tn * tn / nn;
+        if perp2 <= 1e-18 * dot(&t, &t) {
+            return Err(FormatError::at(
+                &at("tangent")(),
+                "must not be parallel to the normal (its projection onto the contact plane is zero)",
+            ));
+        }
+    }
+    positive(c.mu, at("mu"))?;
+    if let Some(g) = c.torsion {
+        positive(g, at("torsion"))?;
+    }
+    if let Some(m) = c.max_normal {
+        positive(m, at("max_normal"))?;
+    }
+    if let Some(m) = c.min_normal {
+        finite(m, at("min_normal"))?;
+        if m < 0.0 {
+            return Err(FormatError::at(
+                &at("min_normal")(),
+                format!("must not be negative, got {m}"),
+            ));
+        }
+        if let Some(hi) = c.max_normal
+            && m > hi
+        {
+            return Err(FormatError::at(
+                &at("min_normal")(),
+                format!("{m} is greater than max_normal = {hi}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// `x` is finite; `path` names the field (built only for the error).
+fn finite(x: f64, path: impl FnOnce() -> Vec<Seg>) -> Result<(), FormatError> {
+    if x.is_finite() {
+        Ok(())
+    } else {
+        Err(FormatError::at(&path(), format!("must be finite, got {x}")))
+    }
+}
+
+fn finite_all(v: &[f64], path: impl FnOnce() -> Vec<Seg>) -> Result<(), FormatError> {
+    for (k, &x) in v.iter().enumerate() {
+        if !x.is_finite() {
+            let mut p = path();
+            p.push(Seg::Index(k));
+            return finite(x, || p);
+        }
+    }
+    Ok(())
+}
+
+fn positive(x: f64, path: impl Fn() -> Vec<Seg>) -> Result<(), FormatError> {
+    finite(x, &path)?;
     if x > 0.0 {
         Ok(())
     } else {
-        Err(FormatError::at(path, format!("must be positive, got {x}")))
+        Err(FormatError::at(&path(), format!("must be positive, got {x}")))
     }
 }
 

@@ -71,6 +71,19 @@ pub(crate) fn parse(text: &str) -> Result<Value, ParseFailure> {
     })
 }
 
+/// A seed building a `Value` with duplicate keys rejected, as [`parse`] does (for a value
+/// inside a document read by the typed reader; where the failure was is not kept).
+pub(crate) struct ValueSeed;
+
+impl<'de> DeserializeSeed<'de> for ValueSeed {
+    type Value = Value;
+
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Value, D::Error> {
+        let path = RefCell::new(Vec::new());
+        Tracked { path: &path }.deserialize(d)
+    }
+}
+
 /// The seed/visitor building a `Value`. On an error inside an array element or object
 /// value it appends that element's index or key to `path` (innermost first).
 #[derive(Clone, Copy)]

@@ -31,6 +31,7 @@ pub mod object;
 pub mod pose;
 pub mod result;
 pub mod scene;
+mod typed;
 
 pub use grasp::{
     EARTH_GRAVITY, Motion, finger_contact, grasp, grasp_into, gravity_wrench, object_wrench,
