@@ -20,7 +20,9 @@ use std::sync::mpsc::{Receiver, SyncSender, channel, sync_channel};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use fop_models::format::{Entry, is_complete_json, read_problem_line, read_problems};
+use fop_models::format::{
+    Entry, FormatError, ProblemLine, is_complete_json, read_problem_line_into, read_problems,
+};
 use fop_models::result::SolveRecord;
 
 use crate::common::{
@@ -75,11 +77,13 @@ struct Done {
     message: Option<String>,
 }
 
-/// Solves documents, reusing one solver workspace.
+/// Solves documents, reusing one solver workspace and one problem buffer.
 struct Worker {
     settings: fop::Settings,
     objective: Option<fop::Objective>,
     solver: Option<fop::Solver>,
+    /// The problem of the line being solved (its contacts' buffer reused line after line).
+    line: ProblemLine,
 }
 
 impl Worker {
@@ -88,49 +92,52 @@ impl Worker {
             settings,
             objective,
             solver: None,
+            line: ProblemLine::new(),
         }
     }
 
-    /// Solves one document into its result line. The time covers setup and solve.
+    /// Solves one document of a whole-file read into its result line.
     fn solve(&mut self, entry: &Entry) -> Done {
-        let file = match &entry.problem {
-            Err(e) => {
-                let record = SolveRecord::error(None, Some(entry.line), e.to_string());
-                return Done {
-                    line: record.to_json_line(),
-                    outcome: Outcome::BadInput,
-                    message: Some(e.to_string()),
-                };
+        match &entry.problem {
+            Err(e) => bad_input(entry.line, e),
+            Ok(file) => {
+                self.line.set_file(file);
+                self.solve_loaded(entry.line)
             }
-            Ok(file) => file,
-        };
-        let mut problem = file.to_problem();
+        }
+    }
+
+    /// Reads JSON Lines line `line`, `text`, into the worker's buffer and solves it.
+    fn solve_line(&mut self, line: usize, text: &str) -> Done {
+        match read_problem_line_into(line, text, &mut self.line) {
+            Err(e) => bad_input(line, &e),
+            Ok(()) => self.solve_loaded(line),
+        }
+    }
+
+    /// Solves the problem in the buffer (input line `line`) into its result line. The time
+    /// covers setup and solve.
+    fn solve_loaded(&mut self, line: usize) -> Done {
+        let name = self.line.name.take();
+        let problem = &mut self.line.problem;
         if let Some(o) = self.objective {
             problem.objective = o;
         }
         let start = Instant::now();
         let loaded = match self.solver.as_mut() {
-            Some(s) => s.load(&problem),
-            None => fop::Solver::new(&problem, self.settings).map(|s| {
+            Some(s) => s.load(problem),
+            None => fop::Solver::new(problem, self.settings).map(|s| {
                 self.solver = Some(s);
             }),
         };
         let record = match loaded {
-            Err(e) => {
-                SolveRecord::error(file.name.clone(), Some(entry.line), format!("setup: {e}"))
-            }
+            Err(e) => SolveRecord::error(name, Some(line), format!("setup: {e}")),
             Ok(()) => {
                 let solver = self.solver.as_mut().expect("loaded");
                 // Independent problems: never warm-started from the previous one.
                 let sol = solver.solve_cold();
                 let us = start.elapsed().as_secs_f64() * 1e6;
-                SolveRecord::from_solution(
-                    file.name.clone(),
-                    Some(entry.line),
-                    problem.objective,
-                    sol,
-                    us,
-                )
+                SolveRecord::from_solution(name, Some(line), problem.objective, sol, us)
             }
         };
         let outcome = if record.outcome == "error" {
@@ -143,6 +150,16 @@ impl Worker {
             outcome,
             message: None,
         }
+    }
+}
+
+/// The error record of a document that is not a valid problem.
+fn bad_input(line: usize, e: &FormatError) -> Done {
+    let record = SolveRecord::error(None, Some(line), e.to_string());
+    Done {
+        line: record.to_json_line(),
+        outcome: Outcome::BadInput,
+        message: Some(e.to_string()),
     }
 }
 
@@ -593,7 +610,7 @@ fn solve_batches(
             .lines
             .iter()
             .map(|(line, text)| match text {
-                Ok(text) => worker.solve(&read_problem_line(*line, text)),
+                Ok(text) => worker.solve_line(*line, text),
                 Err(message) => not_text(*line, message),
             })
             .collect();
