@@ -47,26 +47,6 @@ pub(crate) fn dot<const N: usize>(a: &V<N>, b: &V<N>, n: usize) -> F {
     s
 }
 
-/// a + b (first n coordinates).
-#[inline(always)]
-pub(crate) fn add<const N: usize>(a: &V<N>, b: &V<N>, n: usize) -> V<N> {
-    let mut out = zeros();
-    for k in 0..n {
-        out[k] = a[k] + b[k];
-    }
-    out
-}
-
-/// a − b (first n coordinates).
-#[inline(always)]
-pub(crate) fn sub<const N: usize>(a: &V<N>, b: &V<N>, n: usize) -> V<N> {
-    let mut out = zeros();
-    for k in 0..n {
-        out[k] = a[k] - b[k];
-    }
-    out
-}
-
 /// a·f (first n coordinates).
 #[inline(always)]
 pub(crate) fn scale<const N: usize>(a: &V<N>, f: F, n: usize) -> V<N> {
@@ -325,62 +305,6 @@ impl<const N: usize> LaneNt<N> {
     }
 }
 
-/// The Gram matrix of rows passed one by one, lane by lane (first n columns, upper
-/// triangle), for the small factorisations of the primal–dual blocks.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct LaneGram<const C: usize> {
-    g: [[F; C]; C],
-    n: usize,
-}
-
-impl<const C: usize> LaneGram<C> {
-    #[inline(always)]
-    pub fn new(n: usize) -> Self {
-        Self {
-            g: [[F::zero(); C]; C],
-            n,
-        }
-    }
-
-    /// Adds row·rowᵀ.
-    #[inline(always)]
-    pub fn add(&mut self, row: &[F; C]) {
-        for i in 0..self.n {
-            let ri = row[i];
-            for j in i..self.n {
-                self.g[i][j] += ri * row[j];
-            }
-        }
-    }
-
-    /// [`RowStack::cholesky_r`] lane by lane: R with RᵀR the Gram matrix, and the lanes
-    /// where it was numerically positive definite.
-    #[inline(always)]
-    pub fn cholesky_r(&self) -> ([[F; C]; C], Mask) {
-        let n = self.n;
-        let g = &self.g;
-        let mut r = [[F::zero(); C]; C];
-        let mut ok = Mask::all_set();
-        for i in 0..n {
-            let mut d = g[i][i];
-            for rk in &r[..i] {
-                d -= rk[i] * rk[i];
-            }
-            ok = ok.and(d.gt(F::zero()));
-            let d = d.sqrt();
-            r[i][i] = d;
-            for j in i + 1..n {
-                let mut v = g[i][j];
-                for rk in &r[..i] {
-                    v -= rk[i] * rk[j];
-                }
-                r[i][j] = v / d;
-            }
-        }
-        (r, ok)
-    }
-}
-
 /// Adds lane `l` of `row` to `rows` unless it is zero there (a row of a constraint that lane
 /// does not have).
 pub(crate) fn push_lane<const C: usize>(rows: &mut RowStack<C>, row: &[F; C], l: usize) {
@@ -608,11 +532,6 @@ mod tests {
             F::zero(),
             F::splat(1.0),
         ]);
-        let mut gram = LaneGram::<5>::new(5);
-        for row in &all {
-            gram.add(row);
-        }
-        let (r, ok) = gram.cholesky_r();
         for l in 0..W {
             let mut sr = RowStack::<5>::new();
             Nt::new(&s[l], &z[l]).unwrap().inverse_rows(4, m, &mut sr);
@@ -627,13 +546,24 @@ mod tests {
                     assert!((a[c] - b[c]).abs() <= 1e-13 * (1.0 + b[c].abs()));
                 }
             }
-            if let Some(sc) = sr.cholesky_r(5) {
-                assert!(ok.lane(l));
-                for i in 0..5 {
-                    for j in i..5 {
-                        let (a, b) = (r[i][j].0[l], sc[i][j]);
-                        assert!((a - b).abs() <= 1e-10 * (1.0 + b.abs()), "{a} {b}");
-                    }
+        }
+    }
+
+    #[test]
+    fn the_written_out_inverse_square_is_the_scalar_scaling_applied_to_e_j() {
+        let (s, z) = pairs();
+        let e = Vector4::new(1.0, 0.0, 0.0, 0.0);
+        let (nt, _) = LaneNt::new(&from_lanes(&s, e), &from_lanes(&z, e), 4);
+        let w2 = nt.inv2_matrix(4);
+        for l in 0..W {
+            let scalar = Nt::new(&s[l], &z[l]).unwrap();
+            for j in 0..4 {
+                let mut ej = Vector4::zeros();
+                ej[j] = 1.0;
+                let col = scalar.apply_inv2(&ej);
+                for i in 0..4 {
+                    let (a, b) = (w2[i][j].0[l], col[i]);
+                    assert!((a - b).abs() <= 1e-12 * (1.0 + b.abs()), "{a} {b}");
                 }
             }
         }

@@ -276,43 +276,6 @@ impl<const C: usize> RowStack<C> {
         self.len += 1;
     }
 
-    /// The upper-triangular R (n×n, as [`RowStack::qr_r`]) from the Cholesky factor of the
-    /// rows' Gram matrix: cheaper, and as accurate while the rows are well conditioned.
-    /// None if the Gram matrix is not numerically positive definite.
-    #[inline(always)]
-    pub fn cholesky_r(&self, n: usize) -> Option<[[f64; C]; C]> {
-        let mut g = [[0.0; C]; C];
-        for row in &self.rows[..self.len] {
-            for i in 0..n {
-                let ri = row[i];
-                for j in i..n {
-                    g[i][j] += ri * row[j];
-                }
-            }
-        }
-        // G = RᵀR, R upper triangular.
-        let mut r = [[0.0; C]; C];
-        for i in 0..n {
-            let mut d = g[i][i];
-            for rk in &r[..i] {
-                d -= rk[i] * rk[i];
-            }
-            if d.is_nan() || d <= 0.0 {
-                return None;
-            }
-            let d = d.sqrt();
-            r[i][i] = d;
-            for j in i + 1..n {
-                let mut v = g[i][j];
-                for rk in &r[..i] {
-                    v -= rk[i] * rk[j];
-                }
-                r[i][j] = v / d;
-            }
-        }
-        Some(r)
-    }
-
     /// The upper-triangular R (n×n, n ≤ C, in the first n rows and columns) of a QR
     /// factorisation of the stacked rows' first n columns, with rows
     /// taken in order of decreasing norm (Householder QR is then accurate however unequal

@@ -56,14 +56,11 @@ impl DualParts {
 }
 
 /// Where a dual point's bound multipliers (α_i for f_z ≤ max_i, β_i for f_z ≥ min_i) come
-/// from.
+/// from: the barrier's α_i = 1/(t(max − f_z + shift)), β_i = 1/(t(f_z − min + shift)) at the
+/// current forces. (The primal–dual engine keeps its own, the duals of its bound rows.)
 #[derive(Clone, Copy, Debug)]
 pub(crate) enum Multipliers {
-    /// The barrier's: α_i = 1/(t(max − f_z + shift)), β_i = 1/(t(f_z − min + shift)) at the
-    /// current forces.
     Barrier { t: f64, shift: f64 },
-    /// The primal–dual method's duals of the bound rows, divided by `tau`.
-    PrimalDual { tau: f64 },
 }
 
 impl<C: ContactModel<D>, const D: usize> Group<C, D> {
@@ -84,10 +81,6 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
                     0.0
                 };
                 (alpha, beta)
-            }
-            Multipliers::PrimalDual { tau } => {
-                let (alpha, beta) = self.pd_bound_duals(i);
-                (alpha / tau, beta / tau)
             }
         }
     }

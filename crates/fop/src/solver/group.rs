@@ -8,10 +8,8 @@
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
 
 use crate::frame::centred_contact_matrix;
-use crate::lanes::{Isa, Mask, W};
 use crate::model::{Bounds, ContactModel, NORMAL};
 use crate::solver::newton::Blocks;
-use crate::solver::primal_dual::PdChunk;
 
 /// Objective values of the current forces.
 #[derive(Clone, Copy, Debug, Default)]
@@ -56,10 +54,6 @@ pub(crate) struct Group<C, const D: usize> {
     /// The barrier method's gradient of t·c + φ with respect to f_i and u_i (for the line
     /// search's slope).
     pub grad: Vec<(SVector<f64, D>, f64)>,
-    /// The primal–dual method's state, W contacts to a chunk (aligned with `blocks`).
-    pub pd: Vec<PdChunk<D>>,
-    /// The instruction set the structure-of-arrays loops run with.
-    pub isa: Isa,
 }
 
 impl<C: ContactModel<D>, const D: usize> Group<C, D> {
@@ -80,8 +74,6 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
             blocks: Blocks::default(),
             step: Vec::with_capacity(n),
             grad: Vec::with_capacity(n),
-            pd: Vec::with_capacity(n.div_ceil(W)),
-            isa: Isa::detect(),
         }
     }
 
@@ -106,7 +98,6 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         self.blocks.clear();
         self.step.clear();
         self.grad.clear();
-        self.pd.clear();
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -120,7 +111,6 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         max: f64,
         min: f64,
     ) {
-        let index_in_group = self.cones.len();
         self.cones.push(cone);
         self.bounds.push(Bounds { max, min });
         self.bounds_user.push((max, min));
@@ -136,12 +126,6 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         self.blocks.push();
         self.step.push((SVector::zeros(), 0.0));
         self.grad.push((SVector::zeros(), 0.0));
-        if index_in_group.is_multiple_of(W) {
-            self.pd.push(PdChunk::default());
-        }
-        let chunk = self.pd.last_mut().expect("a chunk was pushed");
-        chunk.n += 1;
-        chunk.act = Mask::first(chunk.n);
     }
 
     /// Σ Ã_i Ã_iᵀ of the contact matrices about `c` with torque rows divided by `l`.

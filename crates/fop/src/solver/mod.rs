@@ -9,7 +9,7 @@
 //! - `subproblem.rs`: the barrier terms of phase I and of each objective;
 //! - `line_search.rs`: the barrier method's line search;
 //! - `barrier.rs`: the paper's barrier method (phase I, phase II, warm start);
-//! - `conic.rs`, `primal_dual.rs`: each objective's conic form and the primal–dual
+//! - `pd/`: the primal–dual interior-point engine for cold solves (its own module and
 //!   interior-point method for cold solves;
 //! - `certificate.rs`: dual bounds and infeasibility certificates;
 //! - `dense_kkt.rs`: the full KKT system written out densely, for tests and benchmarks.
@@ -20,7 +20,6 @@
 
 mod barrier;
 mod certificate;
-mod conic;
 mod dense_kkt;
 mod group;
 mod line_search;
@@ -28,7 +27,6 @@ mod newton;
 mod objective;
 mod pd;
 mod pd_run;
-mod primal_dual;
 mod subproblem;
 
 pub use dense_kkt::NewtonSystem;
@@ -46,7 +44,6 @@ use crate::solution::{Solution, Status, Steps};
 use barrier::Outcome;
 use group::{Group, Values};
 use objective::{Mode, with_mode};
-use primal_dual::PdGlobal;
 
 /// A null-direction component of the wrench above this (relative) makes it unreachable.
 const NULL_TOL: f64 = 1e-9;
@@ -128,15 +125,8 @@ pub struct Solver {
     contacts_changed: bool,
     /// The instruction set the structure-of-arrays kernels run with.
     isa: Isa,
-    /// The primal–dual method's global variables.
-    pd: PdGlobal,
-    /// The primal–dual method's last factorised reduced system.
-    pd_last: Option<newton::ReducedFactor>,
     /// The primal–dual engine's state.
     engines: pd::Engines,
-    /// Use the former primal–dual implementation (`FOP_ENGINE=old`, for side-by-side
-    /// comparisons while the engine replaces it).
-    old_engine: bool,
     warm: Option<WarmState>,
     solution: Solution,
 }
@@ -175,10 +165,7 @@ impl Solver {
             feasible_forces: false,
             contacts_changed: false,
             isa: Isa::detect(),
-            pd: PdGlobal::new(),
-            pd_last: None,
             engines: pd::Engines::default(),
-            old_engine: std::env::var_os("FOP_ENGINE").is_some_and(|v| v == "old"),
             warm: None,
             solution: Solution::new(&[]),
         })
@@ -524,7 +511,6 @@ impl Solver {
         }
         match method {
             Method::Barrier => self.barrier_cold::<K>(),
-            Method::Auto | Method::PrimalDual if self.old_engine => self.primal_dual::<K>(),
             Method::Auto | Method::PrimalDual => self.primal_dual_engine::<K>(),
         }
     }

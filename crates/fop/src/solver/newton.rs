@@ -238,12 +238,6 @@ impl<const D: usize> Blocks<D> {
         self.chunks[c].du.0[l]
     }
 
-    /// Column `j` of contact `i`'s Y = A_i L⁻ᵀ.
-    pub fn y_column(&self, i: usize, j: usize) -> Vector6<f64> {
-        let (c, l) = at(i);
-        Vector6::from_fn(|r, _| self.chunks[c].y[j][r].0[l])
-    }
-
     /// Factors every block set with [`Blocks::set_block`] (Cholesky, with a regularised
     /// scalar factorisation for a lane whose block roundoff made indefinite), then forms the
     /// sums of the reduced system. False if a block cannot be factored.
@@ -255,17 +249,6 @@ impl<const D: usize> Blocks<D> {
             from_h: true,
             sums,
         })
-    }
-
-    /// Forms the sums of the reduced system from factors set with [`Blocks::set_factor`].
-    pub fn finish_factors(&mut self, isa: Isa, shared: bool, local: bool, sums: &mut ReducedSums) {
-        isa.run(FactorKernel {
-            blocks: self,
-            shared,
-            local,
-            from_h: false,
-            sums,
-        });
     }
 
     /// Forward solves of the right-hand sides set with [`Blocks::set_rhs`].
@@ -535,8 +518,9 @@ impl<const D: usize> Kernel for BackKernel<'_, D> {
 #[derive(Clone, Debug)]
 struct Factor6 {
     l: Matrix6<f64>,
-    /// 1 / L's diagonal.
-    inv_diag: Vector6<f64>,
+    /// L by rows (for the triangular solves) and 1 / L's diagonal.
+    rows: [[f64; 6]; 6],
+    inv_diag: [f64; 6],
     /// Whether it came from the formed matrix (its pivots then tell whether it lost
     /// accuracy).
     formed: bool,
@@ -545,7 +529,8 @@ struct Factor6 {
 impl Factor6 {
     fn new(l: Matrix6<f64>, formed: bool) -> Self {
         Self {
-            inv_diag: Vector6::from_fn(|k, _| 1.0 / l[(k, k)]),
+            rows: std::array::from_fn(|i| std::array::from_fn(|k| l[(i, k)])),
+            inv_diag: std::array::from_fn(|k| 1.0 / l[(k, k)]),
             l,
             formed,
         }
@@ -666,23 +651,23 @@ impl ReducedFactor {
 
     /// Solves (L Lᵀ) x = b.
     fn solve6(&self, b: &Vector6<f64>) -> Vector6<f64> {
-        let (l, inv) = (&self.factor.l, &self.factor.inv_diag);
-        let mut x = *b;
+        let (l, inv) = (&self.factor.rows, &self.factor.inv_diag);
+        let mut x: [f64; 6] = (*b).into();
         for i in 0..6 {
             let mut s = x[i];
             for k in 0..i {
-                s -= l[(i, k)] * x[k];
+                s -= l[i][k] * x[k];
             }
             x[i] = s * inv[i];
         }
         for i in (0..6).rev() {
             let mut s = x[i];
             for k in i + 1..6 {
-                s -= l[(k, i)] * x[k];
+                s -= l[k][i] * x[k];
             }
             x[i] = s * inv[i];
         }
-        x
+        x.into()
     }
 
     /// The shared step ds and the multiplier step dν for a right-hand side whose block parts

@@ -2,7 +2,7 @@
 //!
 //! The solver dispatches once on the objective per solve and runs everything else generic over
 //! a [`Mode`] (`with_mode!`); the barrier terms of each objective are in `subproblem.rs`, its conic form for
-//! the primal–dual method in `conic.rs`.
+//! the primal–dual engine in `pd/form.rs`.
 //!
 //! | objective     | value            | degree | shared scalar s ≥ …   | local scalars u_i ≥ … | dual bound from N and the dual parts |
 //! |---------------|------------------|--------|-----------------------|-----------------------|--------------------------------------|
@@ -15,13 +15,11 @@
 //! scale S, so a value in user units is the internal value times S^degree.
 
 use crate::solver::certificate::DualParts;
-use crate::solver::conic::Conic;
 use crate::solver::group::Values;
 use crate::solver::subproblem::Subproblem;
 
-/// One objective: the facts the solver needs about it, its barrier subproblem and its conic
-/// form.
-pub(crate) trait Mode: Subproblem + Conic {
+/// One objective: the facts the solver needs about it and its barrier subproblem.
+pub(crate) trait Mode: Subproblem {
     /// Values scale with the forces to this power.
     const DEGREE: i32;
 

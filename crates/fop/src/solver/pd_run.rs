@@ -4,12 +4,65 @@
 use nalgebra::Vector6;
 
 use crate::solution::Status;
-use crate::solver::Solver;
 use crate::solver::barrier::ETA;
 use crate::solver::objective::Mode;
 use crate::solver::pd::{Contacts, Problem, Rules};
+use crate::solver::{NewtonSystem, Solver};
+
+/// The engine's view of the solver's problem (a macro: it borrows fields of the solver, not
+/// the whole solver, so that the engine can be borrowed beside it).
+macro_rules! pd_problem {
+    ($s:expr) => {
+        Problem {
+            point: Contacts {
+                cones: &$s.point.cones,
+                bounds: &$s.point.bounds,
+                a: &$s.point.a,
+            },
+            soft: Contacts {
+                cones: &$s.soft.cones,
+                bounds: &$s.soft.bounds,
+                a: &$s.soft.a,
+            },
+            point_f: &mut $s.point.f,
+            soft_f: &mut $s.soft.f,
+            w: $s.w,
+            null_mask: $s.frame.null_mask,
+            lambda: $s.frame.lambda,
+        }
+    };
+}
 
 impl Solver {
+    /// Writes out the primal–dual method's full linear system at its current iterate (call
+    /// after a primal–dual solve), for the predictor's right-hand side, with the step the
+    /// structured O(M) elimination computes for it:
+    ///
+    /// ```text
+    ///   Aᵀdy − Mᵀdz = q1        (rows of x: forces, then σ)
+    ///   A dx        = q2        (the 6 equilibrium rows)
+    ///   M dx + W²dz = p         (the rows of every cone)
+    /// ```
+    ///
+    /// with W² written out from the Nesterov–Todd scaling of each cone. Unknowns: per
+    /// contact f_i (and a local σ_i), the shared σ (if any), y, then per contact every
+    /// cone's dz. None before a primal–dual solve or if the factorisation fails. Allocates;
+    /// for tests.
+    pub fn primal_dual_system(&mut self) -> Option<NewtonSystem> {
+        if self.slots.is_empty() {
+            return None;
+        }
+        let objective = self.objective;
+        let pb = pd_problem!(self);
+        let sys = self.engines.dense_system(objective, &pb)?;
+        Some(NewtonSystem {
+            n: sys.n,
+            matrix: sys.matrix,
+            rhs: sys.rhs,
+            step: sys.step,
+        })
+    }
+
     /// The primal–dual engine from cold. Status and, when certified, the answer in the
     /// solution and the groups' forces.
     pub(crate) fn primal_dual_engine<K: Mode>(&mut self) -> Status {
@@ -22,23 +75,7 @@ impl Solver {
             lower_target: s.lower_target.map(|l| l / unit),
             budget: s.max_newton_steps.saturating_sub(self.steps_used()),
         };
-        let mut pb = Problem {
-            point: Contacts {
-                cones: &self.point.cones,
-                bounds: &self.point.bounds,
-                a: &self.point.a,
-            },
-            soft: Contacts {
-                cones: &self.soft.cones,
-                bounds: &self.soft.bounds,
-                a: &self.soft.a,
-            },
-            point_f: &mut self.point.f,
-            soft_f: &mut self.soft.f,
-            w: self.w,
-            null_mask: self.frame.null_mask,
-            lambda: self.frame.lambda,
-        };
+        let mut pb = pd_problem!(self);
         let out = self.engines.solve(self.objective, &mut pb, &rules);
         self.solution.steps.primal_dual += out.iterations;
         self.best_bound = out.best_bound;

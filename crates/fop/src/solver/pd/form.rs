@@ -84,9 +84,7 @@ pub(crate) trait Form: Mode {
 fn magnitude_map<const D: usize, const NO: usize>(f: &V<D>, scalar: F) -> V<NO> {
     let mut u = zeros();
     u[0] = scalar;
-    for k in 0..D {
-        u[1 + k] = f[k];
-    }
+    u[1..=D].copy_from_slice(f);
     u
 }
 

@@ -13,12 +13,14 @@
 //! - `refine.rs`: iterative refinement for the last iterations;
 //! - `init.rs`: the initial point;
 //! - `termination.rs`: stop tests, primal points, certificates;
-//! - `walks.rs`: the few walks over the contacts an iteration makes.
+//! - `walks.rs`: the few walks over the contacts an iteration makes;
+//! - `dense_system.rs`: the linear system written out densely, for tests.
 //!
 //! `Engine::iteration` (below) is one predictor–corrector iteration; `Engine::solve` runs
 //! them. The engine owns its state; it reads the problem through [`Problem`] and answers
 //! with an [`Outcome`], writing the answer's forces into the problem's force buffers.
 
+mod dense_system;
 mod engine;
 mod form;
 mod init;
@@ -31,6 +33,7 @@ mod termination;
 mod vars;
 mod walks;
 
+pub(crate) use dense_system::DenseSystem;
 pub(crate) use engine::{Engine, Problem};
 pub(crate) use termination::{Outcome, Rules};
 pub(crate) use walks::Contacts;
@@ -83,6 +86,17 @@ impl Engines {
             Objective::SumForce => self.magnitude.solve::<SumForce>(pb, rules),
             Objective::SumSquares => self.squares.solve::<SumSquares>(pb, rules),
             Objective::MaxNormal => self.normal.solve::<MaxNormal>(pb, rules),
+        }
+    }
+
+    /// The predictor's linear system of the last solve of `objective` at its final iterate,
+    /// written out densely with the structured step (for tests).
+    pub fn dense_system(&mut self, objective: Objective, pb: &Problem) -> Option<DenseSystem> {
+        match objective {
+            Objective::MaxForce => self.magnitude.dense_system::<MaxForce>(pb),
+            Objective::SumForce => self.magnitude.dense_system::<SumForce>(pb),
+            Objective::SumSquares => self.squares.dense_system::<SumSquares>(pb),
+            Objective::MaxNormal => self.normal.dense_system::<MaxNormal>(pb),
         }
     }
 

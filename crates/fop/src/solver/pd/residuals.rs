@@ -20,8 +20,8 @@
 use nalgebra::{SVector, Vector6};
 
 use crate::lane_soc::V;
-use crate::lanes::F;
-use crate::model::{Bounds, ContactModel, NORMAL};
+use crate::lanes::{F, W};
+use crate::model::{Bounds, ContactModel, NORMAL, PointContact, SoftContact};
 use crate::solver::certificate::DualParts;
 use crate::solver::pd::form::Form;
 use crate::solver::pd::maps::{a_times, a_tr_times, fric_map, row_map};
@@ -78,16 +78,16 @@ pub(crate) struct Residuals {
 impl Residuals {
     /// The global residuals from the contacts' sums.
     pub fn new<K: Form>(g: &Globals, w: &Vector6<f64>, acc: &ResidualSums) -> Self {
-        let af = Vector6::from_fn(|r, _| acc.af[r].sum(crate::lanes::W));
+        let af = Vector6::from_fn(|r, _| acc.af[r].sum(W));
         let ry = -af - w * g.tau;
         let (rx_sigma, cx) = if K::EPIGRAPH_SHARED {
-            (g.tau - acc.mtz_sigma.sum(crate::lanes::W), g.sigma)
+            (g.tau - acc.mtz_sigma.sum(W), g.sigma)
         } else {
-            (0.0, acc.cx_local.sum(crate::lanes::W))
+            (0.0, acc.cx_local.sum(W))
         };
         // −bᵀy = wᵀy.
-        let rtau = -cx + w.dot(&g.y) - acc.hz.sum(crate::lanes::W) - g.kappa;
-        let comp = acc.sz.sum(crate::lanes::W) + g.tau * g.kappa;
+        let rtau = -cx + w.dot(&g.y) - acc.hz.sum(W) - g.kappa;
+        let comp = acc.sz.sum(W) + g.tau * g.kappa;
         Self {
             ry,
             rx_sigma,
@@ -173,7 +173,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
     /// (`aty` = A_iᵀy from [`Chunk::residuals`]): y_i = A_iᵀv + (α_i − β_i)e_z with the bound
     /// rows' duals α = z_upper/τ, β = z_lower/τ.
     #[inline(always)]
-    pub(crate) fn dual_parts<C: ContactModel<D>>(
+    pub(crate) fn dual_parts<C: DualCone<D>>(
         &self,
         cones: &[C],
         bounds: &[Bounds],
@@ -181,26 +181,18 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
         tau: f64,
         p: &mut DualParts,
     ) {
-        let it = 1.0 / tau;
-        for l in 0..self.n {
-            let mut y = SVector::<f64, D>::from_fn(|k, _| aty[k].0[l] * it);
-            let (alpha, beta) = self.bound_duals(l, tau);
+        let it = F::splat(1.0 / tau);
+        let mut y: V<D> = std::array::from_fn(|k| aty[k] * it);
+        if self.any_row {
+            let (up, lo) = (&self.rows[ROW_UPPER], &self.rows[ROW_LOWER]);
+            let alpha = up.z * up.onf * it;
+            let beta = lo.z * lo.onf * it;
             y[NORMAL] += alpha - beta;
-            let b = &bounds[l];
-            if alpha > 0.0 {
-                p.bound_term -= alpha * b.max;
-            }
-            if beta > 0.0 {
-                p.bound_term += beta * b.min;
-            }
-            let cone = &cones[l];
-            let d = cone.dual_distance(&y);
-            p.sum_dist += d;
-            p.max_dist = p.max_dist.max(d);
-            p.sum_dist2 += d * d;
-            p.sum_shift += cone.dual_normal_shift(&y);
-            p.sum_norm += y.norm();
+            // h_upper = max, h_lower = −min: −α·max + β·min.
+            let term = -(alpha * up.h) - beta * lo.h;
+            p.bound_term += F::select(self.act, term, F::zero()).sum(W);
         }
+        C::add_dual_parts(self, cones, bounds, &y, p);
     }
 
     /// Lane `l`'s duals (α, β) of the bound rows f_z ≤ max and f_z ≥ min, divided by τ (zero
@@ -215,5 +207,74 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             if r.on.lane(l) { r.z.0[l] / tau } else { 0.0 }
         };
         (z(ROW_UPPER), z(ROW_LOWER))
+    }
+}
+
+/// A contact model's dual cone in the terms of the paper's bound: distance to K*, the normal
+/// shift into K* and the norm, for a chunk's dual points y (lanes of the chunk's contacts).
+pub(crate) trait DualCone<const D: usize>: ContactModel<D> {
+    /// Adds the dual parts of points `y` of a chunk's contacts to `p`.
+    fn add_dual_parts<const NO: usize>(
+        ch: &Chunk<D, NO>,
+        cones: &[Self],
+        bounds: &[Bounds],
+        y: &V<D>,
+        p: &mut DualParts,
+    );
+}
+
+impl DualCone<3> for PointContact {
+    /// The closed form of `PointContact::dual_distance` lane by lane: 0 inside K*, ‖y‖
+    /// inside the polar cone, else (μ‖y_t‖ − y_z)/√(1 + μ²).
+    #[inline(always)]
+    fn add_dual_parts<const NO: usize>(
+        ch: &Chunk<3, NO>,
+        _cones: &[Self],
+        _bounds: &[Bounds],
+        y: &V<3>,
+        p: &mut DualParts,
+    ) {
+        // The friction cone's scale of f_z is μ (cone coordinate 0, `SOC_ORDER`).
+        let mu = ch.sc[0];
+        let t2 = y[0] * y[0] + y[1] * y[1];
+        let t = t2.sqrt();
+        let z = y[2];
+        let norm = (t2 + z * z).sqrt();
+        let mt = mu * t;
+        let edge = (mt - z) / (1.0 + mu * mu).sqrt();
+        let inside = z.lt(mt).not();
+        let polar = (mu * z).le(-t);
+        let d = F::select(inside, F::zero(), F::select(polar, norm, edge));
+        let shift = (mt - z).max(F::zero());
+        let act = ch.act;
+        let keep = |x: F| F::select(act, x, F::zero());
+        p.sum_dist += keep(d).sum(W);
+        p.max_dist = p.max_dist.max(d.max_of(ch.n));
+        p.sum_dist2 += keep(d * d).sum(W);
+        p.sum_shift += keep(shift).sum(W);
+        p.sum_norm += keep(norm).sum(W);
+    }
+}
+
+impl DualCone<4> for SoftContact {
+    /// No closed form (`SoftContact::dual_distance`): contact by contact.
+    #[inline(always)]
+    fn add_dual_parts<const NO: usize>(
+        ch: &Chunk<4, NO>,
+        cones: &[Self],
+        _bounds: &[Bounds],
+        y: &V<4>,
+        p: &mut DualParts,
+    ) {
+        for l in 0..ch.n {
+            let y = SVector::<f64, 4>::from_fn(|k, _| y[k].0[l]);
+            let cone = &cones[l];
+            let d = cone.dual_distance(&y);
+            p.sum_dist += d;
+            p.max_dist = p.max_dist.max(d);
+            p.sum_dist2 += d * d;
+            p.sum_shift += cone.dual_normal_shift(&y);
+            p.sum_norm += y.norm();
+        }
     }
 }

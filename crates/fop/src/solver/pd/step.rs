@@ -57,10 +57,12 @@ impl<const N: usize> Soc<N> {
     fn step_length(&mut self, affine: bool) -> F {
         let wdz = self.nt.apply(&self.dz, N);
         let ds_scaled: V<N> = std::array::from_fn(|k| self.xi[k] - wdz[k]);
-        self.ds = self.nt.apply(&ds_scaled, N);
         if affine {
+            // The predictor is never taken: only its scaled steps are needed.
             self.ds_aff = ds_scaled;
             self.dz_aff = wdz;
+        } else {
+            self.ds = self.nt.apply(&ds_scaled, N);
         }
         self.frame
             .max_step(&ds_scaled, N)
@@ -167,10 +169,11 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             for r in self.rows.iter_mut().filter(|r| r.any) {
                 let wdz = r.w * r.dz;
                 let ds_scaled = r.xi - wdz;
-                r.ds = r.w * ds_scaled * r.onf;
                 if affine {
                     r.ds_aff = ds_scaled;
                     r.dz_aff = wdz;
+                } else {
+                    r.ds = r.w * ds_scaled * r.onf;
                 }
                 let a = max_step_lp(r.lambda, ds_scaled).min(max_step_lp(r.lambda, wdz));
                 alpha = alpha.min(F::select(r.on, a, F::splat(f64::INFINITY)));

@@ -15,12 +15,12 @@ use nalgebra::{SMatrix, Vector6};
 use crate::lane_soc::{dot, zeros};
 use crate::lanes::F;
 use crate::lanes::W;
-use crate::model::{Bounds, ContactModel};
+use crate::model::Bounds;
 use crate::solver::certificate::DualParts;
 use crate::solver::newton::{ReducedSums, RhsSums};
 use crate::solver::pd::form::Form;
 use crate::solver::pd::kkt::{CONSTANT, LaneReduced, LaneRhs, STEP};
-use crate::solver::pd::residuals::ResidualSums;
+use crate::solver::pd::residuals::{DualCone, ResidualSums};
 use crate::solver::pd::vars::{Chunk, Globals, ROW_OBJ};
 
 /// The problem data of one contact model, as the engine reads it.
@@ -113,7 +113,7 @@ impl Default for BackSums {
 /// predictor right-hand sides. A chunk whose cones left the interior or whose block is
 /// singular is flagged in `acc` and the rest is not factored.
 #[inline(always)]
-pub(crate) fn prepare<K: Form, C: ContactModel<D>, const D: usize, const NO: usize>(
+pub(crate) fn prepare<K: Form, C: DualCone<D>, const D: usize, const NO: usize>(
     chunks: &mut [Chunk<D, NO>],
     c: &Contacts<C, D>,
     g: &Globals,
