@@ -83,9 +83,26 @@ fn frame(normal: [f64; 3], tangent: Option<[f64; 3]>) -> [[f64; 3]; 3] {
     [x, y, z]
 }
 
-impl ClarabelFop {
-    /// Builds the SOCP for `problem` with clarabel settings `settings`.
-    pub fn new(problem: &Problem, settings: DefaultSettings<f64>) -> Self {
+/// The FOP as clarabel's problem data: minimise ½xᵀPx + qᵀx subject to Ax + z = b, z ∈ K.
+/// Problems with the same objective and the same contact models in the same order (and the
+/// same normal bounds) have the same sparsity pattern: every entry is stored, zero or not,
+/// so one problem's `a` can replace another's with `update_A`.
+pub struct Socp {
+    /// Objective Hessian (empty unless `sum_squares`).
+    pub p: CscMatrix<f64>,
+    /// Linear objective.
+    pub q: Vec<f64>,
+    /// Constraint matrix.
+    pub a: CscMatrix<f64>,
+    /// Constraint right-hand side; rows 0..6 carry −w.
+    pub b: Vec<f64>,
+    /// The cones of z, in row order.
+    pub cones: Vec<SupportedConeT<f64>>,
+}
+
+impl Socp {
+    /// The SOCP of `problem`.
+    pub fn new(problem: &Problem) -> Self {
         let m = problem.contacts.len();
         let mut offset = Vec::with_capacity(m);
         let mut nf = 0;
@@ -199,6 +216,14 @@ impl ClarabelFop {
             }
             CscMatrix::new_from_triplets(n, n, vec![], vec![], vec![])
         };
+        Self { p, q, a, b, cones }
+    }
+}
+
+impl ClarabelFop {
+    /// Builds the SOCP for `problem` with clarabel settings `settings`.
+    pub fn new(problem: &Problem, settings: DefaultSettings<f64>) -> Self {
+        let Socp { p, q, a, b, cones } = Socp::new(problem);
         let solver =
             DefaultSolver::new(&p, &q, &a, &b, &cones, settings).expect("clarabel accepts the FOP");
         Self { solver, b }
