@@ -549,7 +549,12 @@ impl ProblemLine {
     pub fn to_file(&self) -> ProblemFile {
         ProblemFile {
             name: self.name.clone(),
-            contacts: self.problem.contacts.iter().map(ContactFile::from).collect(),
+            contacts: self
+                .problem
+                .contacts
+                .iter()
+                .map(ContactFile::from)
+                .collect(),
             wrench: self.problem.wrench,
             objective: self.objective,
             wrench_box: self.wrench_box.clone(),
@@ -819,7 +824,10 @@ fn positive(x: f64, path: impl Fn() -> Vec<Seg>) -> Result<(), FormatError> {
     if x > 0.0 {
         Ok(())
     } else {
-        Err(FormatError::at(&path(), format!("must be positive, got {x}")))
+        Err(FormatError::at(
+            &path(),
+            format!("must be positive, got {x}"),
+        ))
     }
 }
 

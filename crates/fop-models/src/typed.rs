@@ -701,7 +701,10 @@ mod tests {
         for dir in ["tests/data", "examples/problems"] {
             for e in std::fs::read_dir(root.join(dir)).expect("the corpora exist") {
                 let p = e.unwrap().path();
-                if matches!(p.extension().and_then(|e| e.to_str()), Some("json" | "jsonl")) {
+                if matches!(
+                    p.extension().and_then(|e| e.to_str()),
+                    Some("json" | "jsonl")
+                ) {
                     files.push(p);
                 }
             }
@@ -731,7 +734,10 @@ mod tests {
                 let mut buf = ProblemLine::new();
                 let mut reference = None;
                 assert!(read(&text, &mut buf, Some(&mut reference)), "{name}");
-                assert_eq!(bits(&buf.to_file()), bits(slow[0].problem.as_ref().unwrap()));
+                assert_eq!(
+                    bits(&buf.to_file()),
+                    bits(slow[0].problem.as_ref().unwrap())
+                );
                 continue;
             }
             for (i, line) in text.lines().enumerate() {
@@ -776,25 +782,49 @@ mod tests {
             format!(r#"{{"contacts": 3, "wrench": {W}}}"#),
             doc("7", ""),
             doc(r#"{"normal": [1, 0, 0], "mu": 0.5}"#, ""),
-            doc(r#"{"position": [0, 0], "normal": [1, 0, 0], "mu": 0.5}"#, ""),
-            doc(r#"{"position": [0, "a", 0], "normal": [1, 0, 0], "mu": 0.5}"#, ""),
+            doc(
+                r#"{"position": [0, 0], "normal": [1, 0, 0], "mu": 0.5}"#,
+                "",
+            ),
+            doc(
+                r#"{"position": [0, "a", 0], "normal": [1, 0, 0], "mu": 0.5}"#,
+                "",
+            ),
             doc(r#"{"position": [0, 0, 0], "mu": 0.5}"#, ""),
             doc(
                 &format!("{C}, {{\"position\": [0,0,0], \"normal\": [0, 0, 0], \"mu\": 0.5}}"),
                 "",
             ),
-            doc(r#"{"position": [0, 0, 0], "normal": [1, 0, null], "mu": 0.5}"#, ""),
-            doc(r#"{"position": [0, 0, 0], "normal": [1e999, 0, 0], "mu": 0.5}"#, ""),
+            doc(
+                r#"{"position": [0, 0, 0], "normal": [1, 0, null], "mu": 0.5}"#,
+                "",
+            ),
+            doc(
+                r#"{"position": [0, 0, 0], "normal": [1e999, 0, 0], "mu": 0.5}"#,
+                "",
+            ),
             doc(
                 r#"{"position": [0, 0, 0], "normal": [1, 0, 0], "mu": 0.5, "normal": [0, 1, 0]}"#,
                 "",
             ),
             doc(r#"{"position": [0, 0, 0], "normal": [1, 0, 0]}"#, ""),
             doc(&c2(", \"mu\": 0"), ""),
-            doc(r#"{"position": [0, 0, 0], "normal": [1, 0, 0], "mu": 0}"#, ""),
-            doc(r#"{"position": [0, 0, 0], "normal": [1, 0, 0], "mu": -0.5}"#, ""),
-            doc(r#"{"position": [0, 0, 0], "normal": [1, 0, 0], "mu": "high"}"#, ""),
-            doc(r#"{"position": [0, 0, 0], "normal": [1, 0, 0], "mu": 1e400}"#, ""),
+            doc(
+                r#"{"position": [0, 0, 0], "normal": [1, 0, 0], "mu": 0}"#,
+                "",
+            ),
+            doc(
+                r#"{"position": [0, 0, 0], "normal": [1, 0, 0], "mu": -0.5}"#,
+                "",
+            ),
+            doc(
+                r#"{"position": [0, 0, 0], "normal": [1, 0, 0], "mu": "high"}"#,
+                "",
+            ),
+            doc(
+                r#"{"position": [0, 0, 0], "normal": [1, 0, 0], "mu": 1e400}"#,
+                "",
+            ),
             doc(&c2(", \"torsion\": 0"), ""),
             doc(&contact(", \"torsion\": -0.01"), ""),
             doc(&contact(", \"max_normal\": 2, \"min_normal\": 3"), ""),
@@ -826,7 +856,9 @@ mod tests {
             doc(C, r#", "name": "a \"quoted\" \u00e9 name""#),
             doc(C, r#", "objective": "sum_squares", "name": "x""#),
             doc(
-                &contact(", \"tangent\": [0, 1, 0], \"torsion\": 0.01, \"max_normal\": 4, \"min_normal\": 1"),
+                &contact(
+                    ", \"tangent\": [0, 1, 0], \"torsion\": 0.01, \"max_normal\": 4, \"min_normal\": 1",
+                ),
                 r#", "wrench_box": {"upper": [1,1,1,1,1,1], "lower": [0,0,0,0,0,0]}"#,
             ),
             doc(&contact(", \"max_normal\": 2, \"min_normal\": 2"), ""),
@@ -835,7 +867,10 @@ mod tests {
                 "",
             ),
             format!(r#"{{"contacts": [{C}], "wrench": [-0.0, 0, -0, 1e-400, -1e-400, 5]}}"#),
-            doc(r#"{"\u006du": 0.5, "position": [0, 0, 0], "normal": [1, 0, 0]}"#, ""),
+            doc(
+                r#"{"\u006du": 0.5, "position": [0, 0, 0], "normal": [1, 0, 0]}"#,
+                "",
+            ),
             format!(" \t{good}\t "),
             format!("\u{feff}{good}"),
             format!(r#"{{"wrench": {W}, "contacts": [{C}, {C}]}}"#),
@@ -844,8 +879,12 @@ mod tests {
             format!(r#"{{"reference": {{"status": "infeasible"}}, "problem": {good}}}"#),
             corpus(r#", "reference": {"a": [1, {"b": null, "c": [true, false]}], "d": "e"}"#),
             corpus(r#", "reference": {"s": 1, "\u0073": 2}"#),
-            corpus(r#", "reference": {"a": 1, "b": 2, "c": 3, "d": 4, "e": 5, "f": 6, "g": 7, "h": 8, "i": 9, "a": 10}"#),
-            corpus(r#", "reference": {"a": 1, "b": 2, "c": 3, "d": 4, "e": 5, "f": 6, "g": 7, "h": 8, "i": 9, "j": 10}"#),
+            corpus(
+                r#", "reference": {"a": 1, "b": 2, "c": 3, "d": 4, "e": 5, "f": 6, "g": 7, "h": 8, "i": 9, "a": 10}"#,
+            ),
+            corpus(
+                r#", "reference": {"a": 1, "b": 2, "c": 3, "d": 4, "e": 5, "f": 6, "g": 7, "h": 8, "i": 9, "j": 10}"#,
+            ),
             corpus(r#", "extra": 1, "name": "ignored", "wrench": 3"#),
             format!(r#"{{"x": 1, "problem": {good}, "reference": {{}}}}"#),
             format!(r#"{{"name": "first", "problem": {good}}}"#),
@@ -878,20 +917,41 @@ mod tests {
             doc(C, r#", "objective": null"#),
             doc(C, r#", "objective": "max_force", "objective": "max_force""#),
             doc(C, r#", "wrench_box": null"#),
-            doc(C, r#", "wrench_box": {"lower": [0,0,0,0,0,0], "upper": [1,1,1,1,1,1], "lower": [0,0,0,0,0,0]}"#),
-            doc(C, r#", "wrench_box": {"lower": [0,0,0,0,0,0], "upper": [1,1,1,1,1,1], "mid": 0}"#),
-            doc(C, r#", "wrench_box": {"lower": [0,0,0,0,0], "upper": [1,1,1,1,1,1]}"#),
-            doc(C, r#", "wrench_box": {"lower": [0,0,0,0,0,1e999], "upper": [1,1,1,1,1,1]}"#),
+            doc(
+                C,
+                r#", "wrench_box": {"lower": [0,0,0,0,0,0], "upper": [1,1,1,1,1,1], "lower": [0,0,0,0,0,0]}"#,
+            ),
+            doc(
+                C,
+                r#", "wrench_box": {"lower": [0,0,0,0,0,0], "upper": [1,1,1,1,1,1], "mid": 0}"#,
+            ),
+            doc(
+                C,
+                r#", "wrench_box": {"lower": [0,0,0,0,0], "upper": [1,1,1,1,1,1]}"#,
+            ),
+            doc(
+                C,
+                r#", "wrench_box": {"lower": [0,0,0,0,0,1e999], "upper": [1,1,1,1,1,1]}"#,
+            ),
             doc(&contact(", \"tangent\": null"), ""),
             doc(&contact(", \"torsion\": null"), ""),
             doc(&contact(", \"max_normal\": \"4\""), ""),
             doc(&contact(", \"min_normal\": [1]"), ""),
-            doc(&contact(", \"tangent\": [1, 0, 0], \"tangent\": [0, 1, 0]"), ""),
+            doc(
+                &contact(", \"tangent\": [1, 0, 0], \"tangent\": [0, 1, 0]"),
+                "",
+            ),
             doc(&contact(", \"torsion\": 1, \"torsion\": 1"), ""),
             doc(&contact(", \"max_normal\": 1, \"max_normal\": 1"), ""),
             doc(&contact(", \"min_normal\": 1, \"min_normal\": 1"), ""),
-            doc(r#"{"position": [0, 0, 0], "position": [0, 0, 0], "normal": [1, 0, 0], "mu": 1}"#, ""),
-            doc(r#"{"position": [0, 0, 0], "normal": [1, 0, 0], "mu": 1, "mu": 1}"#, ""),
+            doc(
+                r#"{"position": [0, 0, 0], "position": [0, 0, 0], "normal": [1, 0, 0], "mu": 1}"#,
+                "",
+            ),
+            doc(
+                r#"{"position": [0, 0, 0], "normal": [1, 0, 0], "mu": 1, "mu": 1}"#,
+                "",
+            ),
             doc(&contact(""), r#", "contacts": []"#),
             doc(&format!("{C},"), ""),
             doc(C, r#", "name": "\ud800""#),
@@ -938,7 +998,11 @@ mod tests {
     fn damaged_lines_are_read_as_the_full_reader_reads_them() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         let mut lines = Vec::new();
-        for f in ["grasp-soft.jsonl", "objectives-bounds.jsonl", "wrench-box.jsonl"] {
+        for f in [
+            "grasp-soft.jsonl",
+            "objectives-bounds.jsonl",
+            "wrench-box.jsonl",
+        ] {
             let text = std::fs::read_to_string(root.join("tests/data").join(f)).unwrap();
             lines.extend(text.lines().take(12).map(str::to_string));
         }
