@@ -100,10 +100,35 @@ fn invalid_input_is_rejected_with_contact_and_field() {
         ),
         (None, Field::Contacts, Box::new(|p| p.contacts.clear())),
     ];
+    // A reused solver: loading a bad problem gives the same error and leaves no problem (also
+    // when the contacts before the bad one were good), and the next load solves as a fresh
+    // solver does, bit for bit.
+    let fresh = Solver::new(&base, Settings::default())
+        .unwrap()
+        .solve()
+        .clone();
+    let mut reused = Solver::new(&base, Settings::default()).unwrap();
     for (contact, field, edit) in edits {
         let mut p = base.clone();
         edit(&mut p);
         expect_error(&p, contact, field);
+        let e = reused.load(&p).unwrap_err();
+        assert_eq!(
+            Some(&e),
+            Solver::new(&p, Settings::default()).err().as_ref()
+        );
+        assert_eq!(reused.num_contacts(), 0, "{e}");
+        reused.load(&base).unwrap();
+        let again = reused.solve();
+        assert_eq!(again.status, fresh.status, "after {e}");
+        let bits = |s: &fop::Solution| {
+            [s.value, s.lower_bound]
+                .into_iter()
+                .chain(s.dual)
+                .map(f64::to_bits)
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(again), bits(&fresh), "after {e}");
     }
     // Updates are validated the same way and leave the solver usable.
     let mut s = Solver::new(&base, Settings::default()).unwrap();

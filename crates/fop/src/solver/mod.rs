@@ -183,11 +183,28 @@ impl Solver {
             ));
         }
         validate_wrench(&problem.wrench)?;
+        if let Err(e) = self.push_contacts(problem) {
+            self.clear();
+            return Err(e);
+        }
+        self.solution
+            .reset(problem.contacts.iter().map(Contact::dim));
+        self.has_min_bounds = problem.contacts.iter().any(|c| c.min_normal.is_some());
+        self.objective = problem.objective;
+        self.degree = with_mode!(problem.objective, K => K::DEGREE);
+        self.w_user = Vector6::from(problem.wrench);
+        self.engines
+            .resize(problem.objective, self.point.len(), self.soft.len());
+        self.rebuild_frame();
+        Ok(())
+    }
+
+    /// Checks each contact and pushes it into its group, in order; the first bad contact's
+    /// error, with the contacts before it pushed (the caller clears them). Each contact's
+    /// frame is computed once, for the check and the group both.
+    fn push_contacts(&mut self, problem: &Problem) -> Result<(), SetupError> {
         for (i, c) in problem.contacts.iter().enumerate() {
             validate_contact(i, c)?;
-            contact_rotation(i, c)?;
-        }
-        for (i, c) in problem.contacts.iter().enumerate() {
             let r = contact_rotation(i, c)?;
             let p = Vector3::from(c.position);
             let max = c.max_normal.unwrap_or(f64::INFINITY);
@@ -216,15 +233,6 @@ impl Solver {
                 );
             }
         }
-        self.solution
-            .reset(problem.contacts.iter().map(Contact::dim));
-        self.has_min_bounds = problem.contacts.iter().any(|c| c.min_normal.is_some());
-        self.objective = problem.objective;
-        self.degree = with_mode!(problem.objective, K => K::DEGREE);
-        self.w_user = Vector6::from(problem.wrench);
-        self.engines
-            .resize(problem.objective, self.point.len(), self.soft.len());
-        self.rebuild_frame();
         Ok(())
     }
 
