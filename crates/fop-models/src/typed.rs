@@ -609,7 +609,7 @@ impl<'de> Visitor<'de> for Check {
         let mut n = 0;
         let mut spill: Vec<Cow<'de, str>> = Vec::new();
         while let Some(k) = map.next_key_seed(AnyKey)? {
-            if inline[..n].contains(&&*k) || spill.iter().any(|s| *s == k) {
+            if inline[..n].contains(&&*k) || spill.contains(&k) {
                 return Err(no());
             }
             match k {
