@@ -43,7 +43,7 @@ def main():
         d = json.loads(l)
         cxx[(d["kind"], d["file"], d["line"])] = d
     fields = {
-        "solve": ["solver_status", "value", "lower_bound", "dual", "newton_steps", "forces",
+        "solve": ["status", "value", "lower_bound", "dual", "newton_steps", "forces",
                   "forces_global"],
         "closure": ["force_closure", "closure_measure", "closure_measure_lower", "fops",
                     "newton_steps"],
@@ -76,7 +76,7 @@ def main():
                         fr["certificate"], c.get("certificate")
                     ):
                         failures.append(f"{key} failure: Rust {fr!r} C++ {c!r}")
-                if kind == "solve" and r["status"] == "infeasible" and r["solver_status"] == "infeasible":
+                if kind == "solve" and r["status"] == "infeasible":
                     if not same(r["dual"], c.get("certificate")):
                         failures.append(f"{key} certificate: Rust {r['dual']!r} C++ {c.get('certificate')!r}")
                 checked += 1

@@ -50,7 +50,7 @@ void solve(std::ostream& out, const std::string& file, int line, const fop::Prob
   fop::Solution sol = s.solve();
   std::size_t m = p.num_contacts();
   out << "{\"kind\":\"solve\",\"file\":\"" << file << "\",\"line\":" << line
-      << ",\"solver_status\":\"" << fop::name(sol.status_enum()) << "\",\"value\":"
+      << ",\"status\":\"" << fop::name(sol.status_enum()) << "\",\"value\":"
       << num(sol.value) << ",\"lower_bound\":" << num(sol.lower_bound) << ",\"dual\":"
       << arr(sol.dual, 6) << ",\"newton_steps\":" << sol.steps.total;
   if (sol.has_forces) {
