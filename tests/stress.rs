@@ -108,3 +108,41 @@ fn a_grasp_needing_forces_over_1e8_times_its_load_is_practically_infeasible() {
         );
     }
 }
+
+/// `sum_squares` grasps of 2–5 contacts whose holding forces are 5·10⁴–10⁶ times their load
+/// (found in 4 × 10⁶-problem stress runs): at 1e-6 the first primal–dual run's τ falls to
+/// 1e-9 and its KKT factors can no longer give forces in equilibrium, so it ends in
+/// numerical trouble; the restart in the units of the proved bound's forces solves each.
+/// Each must be optimal and pass the independent checks; a second cold solve on the same
+/// solver must repeat the first bit for bit (the restart's scale does not carry over), and a
+/// warm solve after it must pass the checks too.
+#[test]
+fn grasps_with_forces_far_beyond_their_load_are_solved_by_the_restart() {
+    let cases = [
+        (1, 466_434),
+        (1, 935_817),
+        (2, 49_458),
+        (2, 464_136),
+        (3, 349_621),
+        (3, 665_949),
+        (3, 962_355),
+        (4, 345_234),
+    ];
+    for (seed, index) in cases {
+        let name = stress::name(seed, index);
+        let problem = stress::problem(seed, index);
+        let settings = Settings::with_rel_tol(1e-6);
+        let mut solver = Solver::new(&problem, settings).expect("setup");
+        let first = solver.solve_cold().clone();
+        verify_solution(&problem, &first, 1e-6, settings.abs_tol)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(first.status, Status::Optimal, "{name}");
+        let again = solver.solve_cold();
+        assert_eq!(again.steps, first.steps, "{name}");
+        assert_eq!(again.value.to_bits(), first.value.to_bits(), "{name}");
+        assert!(again.forces().eq(first.forces()), "{name}");
+        let warm = solver.solve();
+        verify_solution(&problem, warm, 1e-6, settings.abs_tol)
+            .unwrap_or_else(|e| panic!("{name} warm: {e}"));
+    }
+}

@@ -2,11 +2,12 @@
 //! each tolerance, statuses tallied, every answer checked independently
 //! (`fop_workspace::check::verify_solution`), every undecided or failing solve listed.
 //! Usage: cargo run --release --example stress -- [--count 1000000] [--seed 1] [--method auto]
-//! Tolerances 1e-3 and 1e-6; all cores.
+//! Tolerances 1e-3 and 1e-6; all cores. `--only INDEX` solves that one problem of the stream
+//! and prints it as a problem file line (to study a listed case with `fop solve`).
 use std::collections::BTreeMap;
 use std::sync::Mutex;
 
-use fop::{Method, Settings, Solver, Status};
+use fop::{Method, Objective, Problem, Settings, Solver, Status};
 use fop_workspace::check::verify_solution;
 use fop_workspace::{arg, stress};
 
@@ -14,6 +15,10 @@ fn main() {
     let count: u64 = arg("--count", 100_000);
     let seed: u64 = arg("--seed", 1);
     let method = Method::from_name(&arg("--method", "auto".to_string())).expect("method");
+    let only: u64 = arg("--only", u64::MAX);
+    if only != u64::MAX {
+        return solve_one(seed, only, method);
+    }
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get()) as u64;
     let tally = Mutex::new(BTreeMap::<(String, &'static str), u64>::new());
     let iters = Mutex::new(BTreeMap::<(String, u32), u64>::new());
@@ -46,13 +51,14 @@ fn main() {
                         ) || verdict.is_err()
                         {
                             bad.lock().unwrap().push(format!(
-                                "{} rel {rel:e} {:?} ({}) {} value {:e} bound {:e} steps {:?} M {} soft {}",
+                                "{} rel {rel:e} {:?} ({}) {} value {:e} bound {:e} (force/load {:.2e}) steps {:?} M {} soft {}",
                                 stress::name(seed, i),
                                 sol.status,
                                 verdict.err().unwrap_or_default(),
                                 p.objective,
                                 sol.value,
                                 sol.lower_bound,
+                                load_ratio(&p, sol.lower_bound),
                                 sol.steps,
                                 p.contacts.len(),
                                 p.contacts.iter().filter(|c| c.is_soft()).count()
@@ -109,5 +115,46 @@ fn main() {
     );
     for b in bad.iter().take(40) {
         println!("    {b}");
+    }
+}
+
+/// A bound as a force magnitude over the wrench's norm (the square root first for
+/// `sum_squares`, whose value is a squared force): how far beyond the load it puts every
+/// holding force.
+fn load_ratio(p: &Problem, bound: f64) -> f64 {
+    let force = match p.objective {
+        Objective::SumSquares => bound.max(0.0).sqrt(),
+        _ => bound,
+    };
+    force / fop_workspace::check::norm(&p.wrench)
+}
+
+/// Solves problem `index` of stream `seed` at both tolerances and prints it as a problem
+/// file line with each solve's status, value, bound and iterations.
+fn solve_one(seed: u64, index: u64, method: Method) {
+    let p = stress::problem(seed, index);
+    let name = stress::name(seed, index);
+    println!(
+        "{}",
+        fop_models::format::ProblemFile::from_problem(Some(name.clone()), &p).to_json_line()
+    );
+    for rel in [1e-3, 1e-6] {
+        let settings = Settings {
+            method,
+            ..Settings::with_rel_tol(rel)
+        };
+        let mut solver = Solver::new(&p, settings).expect("valid problem");
+        let abs_tol = solver.settings().abs_tol;
+        let sol = solver.solve();
+        let verdict = verify_solution(&p, sol, rel, abs_tol);
+        println!(
+            "{name} rel {rel:e}: {} value {:e} bound {:e} (force/load {:.2e}) steps {:?} check {}",
+            sol.status.name(),
+            sol.value,
+            sol.lower_bound,
+            load_ratio(&p, sol.lower_bound),
+            sol.steps,
+            verdict.err().unwrap_or_else(|| "ok".to_string())
+        );
     }
 }

@@ -113,7 +113,12 @@ pub struct Solver {
     w: Vector6<f64>,
     /// Null-direction part of T w / S (nonzero ⇒ the wrench is out of range).
     w_null: Vector6<f64>,
+    /// One internal force unit in user units: the wrench's norm (or the largest force bound),
+    /// except after a primal–dual restart in the units of its forces (`scale_adapted`).
     scale: f64,
+    /// The last solve changed `scale` for a restart; the next one starts from the usual
+    /// scale again, so that a solve does not depend on the one before.
+    scale_adapted: bool,
     has_min_bounds: bool,
     it: Iterate,
     /// Best lower bound proved during this solve (internal units).
@@ -155,6 +160,7 @@ impl Solver {
             w: Vector6::zeros(),
             w_null: Vector6::zeros(),
             scale: 1.0,
+            scale_adapted: false,
             has_min_bounds: false,
             it: Iterate {
                 nu: Vector6::zeros(),
@@ -426,7 +432,15 @@ impl Solver {
         if !(s > 0.0 && s.is_finite()) {
             s = 1.0;
         }
+        self.set_scale(s);
+    }
+
+    /// Sets the force scale `s` (one internal force unit in user units) and the internal
+    /// wrench and contact data in that unit.
+    fn set_scale(&mut self, s: f64) {
+        let tw = self.frame.t * self.w_user;
         self.scale = s;
+        self.scale_adapted = false;
         let mut w = tw / s;
         let mut wn = Vector6::zeros();
         for k in 0..6 {
@@ -459,6 +473,9 @@ impl Solver {
             // No problem loaded (a fresh `with_settings` workspace, or a failed `load`).
             self.solution.status = Status::Unsolved;
             return &self.solution;
+        }
+        if self.scale_adapted {
+            self.rescale();
         }
         self.solution.steps = Steps::default();
         self.solution.warm_started = false;

@@ -6,8 +6,12 @@ use nalgebra::Vector6;
 use crate::solution::Status;
 use crate::solver::barrier::ETA;
 use crate::solver::objective::Mode;
-use crate::solver::pd::{Contacts, Problem, Rules};
+use crate::solver::pd::{Contacts, Outcome, Problem, Rules};
 use crate::solver::{NewtonSystem, Solver};
+
+/// A primal–dual run that fails with a bound proving forces at least this many internal
+/// force units (the wrench's norm) starts again with the bound's force as the unit.
+const RESTART_FORCE_RATIO: f64 = 10.0;
 
 /// The engine's view of the solver's problem (a macro: it borrows fields of the solver, not
 /// the whole solver, so that the engine can be borrowed beside it).
@@ -66,18 +70,21 @@ impl Solver {
     /// The primal–dual engine from cold. Status and, when certified, the answer in the
     /// solution and the groups' forces.
     pub(crate) fn primal_dual_engine<K: Mode>(&mut self) -> Status {
-        let unit = self.unit();
-        let s = &self.settings;
-        let rules = Rules {
-            abs_tol: s.abs_tol / unit,
-            rel_tol: s.rel_tol,
-            upper_target: s.upper_target.map(|u| u / unit),
-            lower_target: s.lower_target.map(|l| l / unit),
-            budget: s.max_newton_steps.saturating_sub(self.steps_used()),
-        };
-        let mut pb = pd_problem!(self);
-        let out = self.engines.solve(self.objective, &mut pb, &rules);
-        self.solution.steps.primal_dual += out.iterations;
+        let mut out = self.engine_run();
+        // A grasp whose holding forces are far beyond its load leaves the embedding's τ near
+        // zero and the KKT factors too inaccurate to finish; its best bound tells the size of
+        // the forces, so the engine starts again once in units of that size (the problem is
+        // the same; only the internal force unit changes).
+        if out.status == Status::NumericalTrouble {
+            let force = out.best_bound.max(0.0).powf(1.0 / K::DEGREE as f64);
+            let budget_left = self.settings.max_newton_steps > self.steps_used();
+            if force >= RESTART_FORCE_RATIO && force.is_finite() && budget_left {
+                // The second run's answer stands alone: its bound is the one its dual proves.
+                self.set_scale(self.scale * force);
+                self.scale_adapted = true;
+                out = self.engine_run();
+            }
+        }
         self.best_bound = out.best_bound;
         self.feasible_forces = out.feasible_forces;
         match out.status {
@@ -108,6 +115,23 @@ impl Solver {
             _ => {}
         }
         out.status
+    }
+
+    /// One cold run of the engine at the current scale; its iterations are counted.
+    fn engine_run(&mut self) -> Outcome {
+        let unit = self.unit();
+        let s = &self.settings;
+        let rules = Rules {
+            abs_tol: s.abs_tol / unit,
+            rel_tol: s.rel_tol,
+            upper_target: s.upper_target.map(|u| u / unit),
+            lower_target: s.lower_target.map(|l| l / unit),
+            budget: s.max_newton_steps.saturating_sub(self.steps_used()),
+        };
+        let mut pb = pd_problem!(self);
+        let out = self.engines.solve(self.objective, &mut pb, &rules);
+        self.solution.steps.primal_dual += out.iterations;
+        out
     }
 
     /// Stores v (internal) as the certificate in user units, with the bound multipliers of
