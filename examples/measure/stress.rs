@@ -7,7 +7,7 @@
 use std::collections::BTreeMap;
 use std::sync::Mutex;
 
-use fop::{Method, Objective, Problem, Settings, Solver, Status};
+use fop::{Method, Objective, Problem, Settings, Solution, Solver, Status};
 use fop_workspace::check::verify_solution;
 use fop_workspace::{arg, stress};
 
@@ -34,17 +34,10 @@ fn main() {
                 while i < count {
                     let p = stress::problem(seed, i);
                     for rel in [1e-3, 1e-6] {
-                        let settings = Settings {
-                            method,
-                            ..Settings::with_rel_tol(rel)
-                        };
-                        let mut solver = Solver::new(&p, settings).expect("valid problem");
-                        let abs_tol = solver.settings().abs_tol;
-                        let sol = solver.solve();
+                        let (sol, verdict) = solve_checked(&p, method, rel);
                         let key = format!("{rel:e}");
                         *local.entry((key.clone(), sol.status.name())).or_default() += 1;
                         *local_it.entry((key, sol.steps.total())).or_default() += 1;
-                        let verdict = verify_solution(&p, sol, rel, abs_tol);
                         if matches!(
                             sol.status,
                             Status::IterationLimit | Status::NumericalTrouble
@@ -139,14 +132,7 @@ fn solve_one(seed: u64, index: u64, method: Method) {
         fop_models::format::ProblemFile::from_problem(Some(name.clone()), &p).to_json_line()
     );
     for rel in [1e-3, 1e-6] {
-        let settings = Settings {
-            method,
-            ..Settings::with_rel_tol(rel)
-        };
-        let mut solver = Solver::new(&p, settings).expect("valid problem");
-        let abs_tol = solver.settings().abs_tol;
-        let sol = solver.solve();
-        let verdict = verify_solution(&p, sol, rel, abs_tol);
+        let (sol, verdict) = solve_checked(&p, method, rel);
         println!(
             "{name} rel {rel:e}: {} value {:e} bound {:e} (force/load {:.2e}) steps {:?} check {}",
             sol.status.name(),
@@ -157,4 +143,17 @@ fn solve_one(seed: u64, index: u64, method: Method) {
             verdict.err().unwrap_or_else(|| "ok".to_string())
         );
     }
+}
+
+/// Solves `p` cold at `rel` with `method` and checks the answer independently.
+fn solve_checked(p: &Problem, method: Method, rel: f64) -> (Solution, Result<(), String>) {
+    let settings = Settings {
+        method,
+        ..Settings::with_rel_tol(rel)
+    };
+    let mut solver = Solver::new(p, settings).expect("valid problem");
+    let abs_tol = solver.settings().abs_tol;
+    let sol = solver.solve().clone();
+    let verdict = verify_solution(p, &sol, rel, abs_tol);
+    (sol, verdict)
 }

@@ -433,6 +433,7 @@ impl Solver {
             s = 1.0;
         }
         self.set_scale(s);
+        self.scale_adapted = false;
     }
 
     /// Sets the force scale `s` (one internal force unit in user units) and the internal
@@ -440,7 +441,6 @@ impl Solver {
     fn set_scale(&mut self, s: f64) {
         let tw = self.frame.t * self.w_user;
         self.scale = s;
-        self.scale_adapted = false;
         let mut w = tw / s;
         let mut wn = Vector6::zeros();
         for k in 0..6 {
