@@ -22,7 +22,8 @@
 //! - 2: a file could not be read at all, or holds no fopd request, or the command line is bad;
 //! - 4: a file is corrupt (replayed up to the corruption);
 //! - 1: a replayed answer differs from the logged one;
-//! - 3: a file is cut off or still being written (replayed up to its last intact chunk);
+//! - 3: a file is cut off or still being written (replayed up to the cut, the complete
+//!   blocks of the chunk being written included);
 //! - 0: every file is complete and every answer agrees.
 
 use std::path::PathBuf;

@@ -11,14 +11,28 @@
 //!
 //! A file ends up in one of four states ([`FileState`]):
 //! - **complete**: the writer finished it, and every check passed;
-//! - **in progress**: a live fopd still holds its lock; read up to its last flushed chunk;
+//! - **in progress**: a live fopd still holds its lock; read up to what it has written so
+//!   far (as a cut-off file);
 //! - **cut off**: it ends early (a crash or a full disk), and what is there is intact; read
-//!   up to its last complete chunk;
+//!   up to the cut, including the complete blocks of the chunk that was being written
+//!   ([`LogRead::recovered`] messages; see below);
 //! - **corrupt**: a check failed at [`LogRead::offset`]; read up to the last intact chunk
 //!   before it.
 //!
 //! A file that ends with the MCAP magic claims to be finished, so in such a file a record
 //! that runs past the end is corruption, not a cut.
+//!
+//! ## The chunk being written
+//!
+//! fopd writes each chunk into the file as it grows (`crate::file`): a placeholder header,
+//! then an LZ4 frame whose blocks carry their own checksum, one block per hand-over to the
+//! OS. A file that ends inside a chunk (the daemon was killed, or the disk filled) has no
+//! chunk CRC for it yet, so the reader recovers what each block's checksum vouches for:
+//! it walks the frame's block structure, decompresses only the complete blocks (liblz4
+//! checks each block's checksum), and takes the complete records in them. A chunk frame
+//! without block checksums (written before fopd wrote them), or one whose frame header is
+//! itself cut, gives nothing. A block that fails its checksum makes the file corrupt, as any
+//! other failed check does.
 
 use std::collections::HashMap;
 use std::io::Read;
@@ -71,6 +85,9 @@ pub struct LogRead {
     pub offset: Option<u64>,
     /// What the problem is; `None` if complete.
     pub problem: Option<String>,
+    /// Messages (of every topic) recovered from the chunk the file ends inside; 0 if the
+    /// file ends between chunks or is complete.
+    pub recovered: u64,
 }
 
 /// A structural problem at an offset; `cut` means the file just ends there.
@@ -123,6 +140,7 @@ struct Walker<'a> {
     channels: HashMap<u16, Option<usize>>,
     messages: Vec<Vec<Vec<u8>>>,
     last_good_ns: Option<u64>,
+    recovered: u64,
 }
 
 impl Walker<'_> {
@@ -216,17 +234,36 @@ impl Walker<'_> {
             )));
         }
         // Intact: walk the records inside.
-        let mut found: Vec<(usize, u64, &[u8])> = Vec::new();
+        self.chunk_records(data, at, false).map(|_| ())
+    }
+
+    /// Walks the records of a decompressed chunk and collects its messages, all or none.
+    /// With `partial` (the chunk being written, see [`Self::cut_chunk`]) the data may end
+    /// inside a record, which is then left out; otherwise that is corruption. Returns the
+    /// number of messages (of any topic) in the records.
+    fn chunk_records(&mut self, data: &[u8], at: usize, partial: bool) -> Result<u64, Problem> {
+        let bad = |what: String| corrupt(at, what);
+        let mut found: Vec<(usize, &[u8])> = Vec::new();
+        let mut last_ns = self.last_good_ns;
+        let mut n = 0;
         let mut p = 0;
         while p < data.len() {
             let (Some(&op), Some(len)) = (data.get(p), u64_at(data, p + 1)) else {
+                if partial {
+                    break;
+                }
                 return Err(bad("record header cut inside the chunk".into()));
             };
-            let end = (p as u64 + 9)
+            let Some(end) = (p as u64 + 9)
                 .checked_add(len)
                 .filter(|&e| e <= data.len() as u64)
-                .ok_or_else(|| bad("record runs past the end of its chunk".into()))?
-                as usize;
+            else {
+                if partial {
+                    break;
+                }
+                return Err(bad("record runs past the end of its chunk".into()));
+            };
+            let end = end as usize;
             let rec = &data[p + 9..end];
             match op {
                 0x03 => {}
@@ -235,19 +272,60 @@ impl Walker<'_> {
                     .ok_or_else(|| bad("malformed channel record in chunk".into()))?,
                 0x05 => {
                     let (idx, t, payload) = self.message(rec).map_err(bad)?;
-                    self.last_good_ns = Some(self.last_good_ns.map_or(t, |x| x.max(t)));
+                    last_ns = Some(last_ns.map_or(t, |x| x.max(t)));
+                    n += 1;
                     if let Some(i) = idx {
-                        found.push((i, t, payload));
+                        found.push((i, payload));
                     }
                 }
                 other => return Err(bad(format!("record opcode {other:#04x} inside a chunk"))),
             }
             p = end;
         }
-        for (i, _, payload) in found {
+        self.last_good_ns = last_ns;
+        for (i, payload) in found {
             self.messages[i].push(payload.to_vec());
         }
-        Ok(())
+        Ok(n)
+    }
+
+    /// The chunk the file ends inside (`body`: what is there of the record after its opcode
+    /// and length, at file offset `at`): recovers the messages of its complete, checksummed
+    /// LZ4 blocks (see the module docs). Returns how many it recovered.
+    fn cut_chunk(&mut self, body: &[u8], at: usize) -> Result<u64, Problem> {
+        let Some((compression, after)) = str_at(body, 28) else {
+            return Ok(0);
+        };
+        let Some(records_len) = u64_at(body, after) else {
+            return Ok(0);
+        };
+        if compression != "lz4" {
+            return Ok(0);
+        }
+        let frame = &body[after + 8..];
+        let frame = &frame[..frame
+            .len()
+            .min(usize::try_from(records_len).unwrap_or(usize::MAX))];
+        let complete = match lz4_complete_blocks(frame) {
+            Ok(Some(n)) => n,
+            Ok(None) => return Ok(0),
+            Err(what) => return Err(corrupt(at, format!("chunk being written: {what}"))),
+        };
+        let mut out = Vec::new();
+        let dec = lz4::Decoder::new(&frame[..complete])
+            .map_err(|e| corrupt(at, format!("chunk being written: LZ4 frame: {e}")))?;
+        dec.take(MAX_CHUNK_BYTES + 1)
+            .read_to_end(&mut out)
+            .map_err(|e| corrupt(at, format!("chunk being written: LZ4 block: {e}")))?;
+        if out.len() as u64 > MAX_CHUNK_BYTES {
+            return Err(corrupt(
+                at,
+                format!("chunk being written holds more than {MAX_CHUNK_BYTES} bytes"),
+            ));
+        }
+        let n = self.chunk_records(&out, at, true)?;
+        self.recovered += n;
+        Ok(n)
     }
 
     /// Walks the whole file; `Ok` only if it is complete.
@@ -287,6 +365,15 @@ impl Walker<'_> {
                 .filter(|&e| e <= n as u64)
                 .map(|e| e as usize)
             else {
+                if op == 0x06 && !claims_finished {
+                    let n = self.cut_chunk(&data[pos + 9..], pos)?;
+                    return Err(cut(
+                        pos,
+                        format!(
+                            "the file ends inside the chunk at byte {pos} (the one being written); {n} messages recovered from its complete blocks"
+                        ),
+                    ));
+                }
                 return Err(ends(
                     pos,
                     format!("record {op:#04x} of {len} bytes runs past the end of the file"),
@@ -377,6 +464,64 @@ impl Walker<'_> {
     }
 }
 
+/// Largest LZ4 block the frame's block-size field allows, by its id (4..=7).
+fn lz4_max_block(id: u8) -> Option<usize> {
+    match id {
+        4 => Some(64 << 10),
+        5 => Some(256 << 10),
+        6 => Some(1 << 20),
+        7 => Some(4 << 20),
+        _ => None,
+    }
+}
+
+/// The length of the prefix of an LZ4 frame that holds its header and every complete block
+/// (not the end mark): `Ok(None)` if the frame header itself is not all there or the frame
+/// has no block checksums, `Err` if it is malformed or a block is larger than the frame
+/// allows.
+fn lz4_complete_blocks(frame: &[u8]) -> Result<Option<usize>, String> {
+    const LZ4_MAGIC: [u8; 4] = [0x04, 0x22, 0x4D, 0x18];
+    let have = frame.len().min(4);
+    if frame[..have] != LZ4_MAGIC[..have] {
+        return Err("not an LZ4 frame".into());
+    }
+    let (Some(&flg), Some(&bd)) = (frame.get(4), frame.get(5)) else {
+        return Ok(None);
+    };
+    if flg >> 6 != 1 || flg & 0x02 != 0 || bd & 0x8F != 0 {
+        return Err("bad LZ4 frame descriptor".into());
+    }
+    if flg & 0x10 == 0 {
+        // Nothing vouches for a block (a log from before fopd wrote block checksums).
+        return Ok(None);
+    }
+    let max_block = lz4_max_block(bd >> 4).ok_or("bad LZ4 block size")?;
+    let mut p = 6 + if flg & 0x08 != 0 { 8 } else { 0 } + if flg & 0x01 != 0 { 4 } else { 0 } + 1;
+    if frame.len() < p {
+        return Ok(None);
+    }
+    loop {
+        let Some(size) = u32_at(frame, p) else {
+            break;
+        };
+        if size == 0 {
+            break; // the end mark: the frame is complete
+        }
+        let len = (size & 0x7FFF_FFFF) as usize;
+        if len > max_block {
+            return Err(format!(
+                "LZ4 block of {len} bytes (the frame allows {max_block})"
+            ));
+        }
+        let end = p + 4 + len + 4;
+        if end > frame.len() {
+            break;
+        }
+        p = end;
+    }
+    Ok(Some(p))
+}
+
 /// True if a live process holds the writer's lock on the file.
 fn locked_by_writer(path: &Path) -> bool {
     use std::os::fd::AsRawFd;
@@ -402,6 +547,7 @@ pub fn read_log(path: &Path, topics: &[&str]) -> Result<LogRead, LogError> {
         channels: HashMap::new(),
         messages: vec![Vec::new(); topics.len()],
         last_good_ns: None,
+        recovered: 0,
     };
     let r = w.walk(&data);
     let (state, offset, problem) = match r {
@@ -416,6 +562,7 @@ pub fn read_log(path: &Path, topics: &[&str]) -> Result<LogRead, LogError> {
         last_good_ns: w.last_good_ns,
         offset,
         problem,
+        recovered: w.recovered,
     })
 }
 
@@ -441,6 +588,7 @@ pub fn is_fopd_log(path: &Path) -> bool {
         channels: HashMap::new(),
         messages: vec![Vec::new(); 1],
         last_good_ns: None,
+        recovered: 0,
     };
     // The probe usually ends inside the file: a cut, which is fine here.
     let _ = w.walk(&data);

@@ -12,7 +12,8 @@
 //!
 //! Files are read with [`crate::read`], which checks every length and CRC: each file is
 //! reported as complete, in progress, cut off (with the time of the last good record) or
-//! corrupt (with the byte offset), and only its intact part is replayed.
+//! corrupt (with the byte offset), and only its intact part is replayed (for a file cut
+//! inside the chunk being written, that includes the chunk's complete, checksummed blocks).
 //!
 //! [`replay_files_with`] also feeds an [`crate::export::Exporter`] (CSV, JSON Lines or a
 //! ROS 2 bag) with the logged records it reads.
@@ -97,6 +98,9 @@ pub struct FileReport {
     pub last_good_ns: Option<u64>,
     /// Requests read from the file (carried-over registrations included).
     pub requests: u64,
+    /// Messages (all topics) recovered from the chunk the file ends inside (the one being
+    /// written when the writer stopped); 0 for a file that ends between chunks.
+    pub recovered: u64,
 }
 
 /// The replay report (also the `--json` output).
@@ -386,6 +390,7 @@ pub fn replay_files_with(
             problem: read.problem,
             last_good_ns: read.last_good_ns,
             requests: raw_q.len() as u64,
+            recovered: read.recovered,
         });
         if raw_q.is_empty() && read.state == FileState::Complete {
             return Err(ReplayError::Empty(path.clone()));
@@ -437,11 +442,11 @@ pub fn format_report(r: &ReplayReport) -> String {
         let line = match f.state {
             FileState::Complete => "complete".to_string(),
             FileState::InProgress => format!(
-                "in progress (a running fopd is writing it): read up to its last flushed chunk, last record {last}"
+                "in progress (a running fopd is writing it): read up to what it has written, last record {last}"
             ),
-            FileState::CutOff => format!(
-                "cut off{at} ({why}): read up to its last complete chunk, last good record {last}"
-            ),
+            FileState::CutOff => {
+                format!("cut off{at} ({why}): read up to the cut, last good record {last}")
+            }
             FileState::Corrupt => format!(
                 "CORRUPT{at}: {why}; replayed only the intact records before it (last {last})"
             ),

@@ -36,7 +36,7 @@ pub fn response_schema() -> String {
 }
 
 /// The schema of `/fopd/stats`.
-pub const STATS_SCHEMA: &str = r#"{"title":"fopd.Stats","type":"object","properties":{"t_ns":{"type":"integer"},"records":{"type":"integer"},"dropped":{"type":"integer"},"dropped_queue_full":{"type":"integer"},"dropped_write_error":{"type":"integer"},"file_index":{"type":"integer"}}}"#;
+pub const STATS_SCHEMA: &str = r#"{"title":"fopd.Stats","type":"object","properties":{"t_ns":{"type":"integer"},"records":{"type":"integer"},"dropped":{"type":"integer"},"dropped_queue_full":{"type":"integer"},"dropped_write_error":{"type":"integer"},"file_index":{"type":"integer"},"sync_lag_max_ns":{"type":"integer"},"synced_late":{"type":"integer"}}}"#;
 
 #[cfg(test)]
 mod tests {

@@ -89,8 +89,14 @@ pub struct Config {
     pub log_dir: Option<PathBuf>,
     /// Rotate the MCAP file when it exceeds this many bytes (checked at each flush).
     pub max_file_bytes: u64,
-    /// Finish the current MCAP chunk and flush the file this often (crash-safety horizon).
+    /// End the current MCAP chunk (write its index) and log the writer statistics this
+    /// often; also the retry period after a write error. Records reach the OS within about
+    /// a millisecond whatever this is (see `fopd::log::writer`).
     pub flush_ms: u64,
+    /// `fdatasync` the log file this often, on a thread of its own (0 = never: the OS
+    /// writes its cache back when it chooses). A power loss costs at most the records
+    /// answered in the last `fsync_ms` plus one `fdatasync` (see `fopd::log::fsync`).
+    pub fsync_ms: u64,
     /// Capacity of the lock-free record queue between the server and the writer thread.
     pub queue_capacity: usize,
     /// Minimum log-time spacing of `foxglove.SceneUpdate` messages per session (0 = every response).
@@ -140,6 +146,7 @@ impl Default for Config {
             log_dir: Some(PathBuf::from("fopd-logs")),
             max_file_bytes: 512 * 1024 * 1024,
             flush_ms: 500,
+            fsync_ms: 1000,
             queue_capacity: 16384,
             scene_period_ms: 20,
             server_cpu: None,
@@ -263,6 +270,15 @@ impl Config {
             return bad(
                 "flush_ms",
                 format!("must be in 1..={MAX_FLUSH_MS}, got {}", self.flush_ms),
+            );
+        }
+        if self.fsync_ms > MAX_FLUSH_MS {
+            return bad(
+                "fsync_ms",
+                format!(
+                    "must be in 0..={MAX_FLUSH_MS} (0 = never), got {}",
+                    self.fsync_ms
+                ),
             );
         }
         if !(16 * 1024..=MAX_FILE_BYTES).contains(&self.max_file_bytes) {
@@ -603,6 +619,19 @@ mod tests {
             });
             assert!(e.contains("flush_ms") && e.contains("1..=60000"), "{e}");
         }
+        for f in [u64::MAX, MAX_FLUSH_MS + 1] {
+            let e = rejected(Config {
+                fsync_ms: f,
+                ..Config::default()
+            });
+            assert!(e.contains("fsync_ms") && e.contains("0..=60000"), "{e}");
+        }
+        Config {
+            fsync_ms: 0,
+            ..Config::default()
+        }
+        .validate()
+        .expect("fsync_ms = 0 turns the fsync thread off");
         let e = rejected(Config {
             max_file_bytes: u64::MAX,
             ..Config::default()

@@ -81,8 +81,10 @@ struct RunArgs {
     no_log: bool,
     #[arg(long, help = dflt("Rotate MCAP files above this size (bytes)", defaults().max_file_bytes))]
     max_file_bytes: Option<u64>,
-    #[arg(long, help = dflt("Finish the MCAP chunk and flush the file this often; also the retry period after a write error (ms)", defaults().flush_ms))]
+    #[arg(long, help = dflt("End the MCAP chunk (write its index) and log writer statistics this often; also the retry period after a write error (ms). Records reach the OS within about 1 ms regardless", defaults().flush_ms))]
     flush_ms: Option<u64>,
+    #[arg(long, help = dflt("fdatasync the log file this often, on its own thread; a power loss costs at most this plus one fdatasync (ms, 0 = leave it to the OS)", defaults().fsync_ms))]
+    fsync_ms: Option<u64>,
     #[arg(long, help = dflt("Capacity of the record queue to the MCAP writer", defaults().queue_capacity))]
     queue_capacity: Option<usize>,
     #[arg(long, help = dflt("Minimum spacing of Foxglove scene messages per session, 0 = every response (ms)", defaults().scene_period_ms))]
@@ -206,6 +208,9 @@ fn build_config(a: &RunArgs) -> Result<Config, String> {
     }
     if let Some(v) = a.flush_ms {
         cfg.flush_ms = v;
+    }
+    if let Some(v) = a.fsync_ms {
+        cfg.fsync_ms = v;
     }
     if a.server_cpu.is_some() {
         cfg.server_cpu = a.server_cpu;

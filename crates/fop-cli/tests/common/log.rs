@@ -82,7 +82,7 @@ fn response(id: u64, t_ns: u64, seq: u64, sol: &fop::Solution, solve_ns: u64) ->
 }
 
 /// Writes a complete log at `path`: a register of the demo hand, `solves` solves with poses
-/// (scene and transform messages too), an unregister; a chunk is finished every 50 records.
+/// (scene and transform messages too), an unregister; a chunk is ended every 50 records.
 pub fn write_log(path: &Path, solves: usize) {
     let grasp = demo_grasp();
     let limits = Limits::default();
@@ -161,7 +161,7 @@ pub fn write_log(path: &Path, solves: usize) {
             fop_log::scene::scene(SESSION, t, &contacts, &forces, register.object_size),
         );
         if k % 50 == 49 {
-            log.flush().unwrap();
+            log.end_chunk().unwrap();
         }
     }
     let id = solves as u64 + 1;

@@ -6,8 +6,11 @@
 //! form ([`record`]) and writes them into an MCAP file in the layout of `fop_log::file`
 //! (topics and schemas: see the `fop_log` crate docs).
 //!
-//! The writer finishes the current chunk and flushes the file every `flush_ms`, so a file cut
-//! off by SIGKILL is readable up to the last flushed chunk. When a file exceeds
+//! The writer hands every batch of records it took to the OS before it takes the next one or
+//! sleeps (0.5 ms when idle), so a file cut off by SIGKILL holds every record answered more
+//! than about a millisecond before (the reader recovers the chunk that was being written;
+//! see `fop_log::file`). It ends the chunk and logs its statistics every `flush_ms`; the
+//! fsync thread ([`fsync`]) bounds what a power loss can cost (`fsync_ms`). When a file exceeds
 //! `max_file_bytes` it is finished and a new one started; the registrations of live sessions
 //! are repeated at the start of the new file (`carried_over: true`) so each file replays alone.
 //! A record that cannot be logged (queue full, write error) is dropped and counted; write
@@ -24,9 +27,11 @@
 //!
 //! Reading, replaying and exporting logs is `fop_log`'s.
 
+pub mod fsync;
 pub mod record;
 pub mod writer;
 
 pub use fop_log::LogError;
+pub use fsync::FsyncSummary;
 pub use record::{Record, log_request, log_response};
-pub use writer::{LogShared, LogSink, LogSummary, LogWriter, Opener, file_opener};
+pub use writer::{LogShared, LogSink, LogSummary, LogWriter, Opener, SYNC_PROMISE_NS, file_opener};

@@ -1,23 +1,37 @@
 //! The MCAP writer thread, and what it does when the disk fails.
 //!
+//! ## Crash safety
+//!
+//! The writer takes the records the server thread queued in batches (everything there, up
+//! to 4096), writes them into the open chunk, and before it sleeps or takes the next batch
+//! hands them to the OS ([`LogFile::sync`]: the LZ4 block ends and the bytes go out with one
+//! `write`). It sleeps 0.5 ms when the queue is empty, so a record reaches the OS about
+//! 0.5 ms after its answer was sent (the time is measured: [`LogSummary::sync_lag_max_us`],
+//! [`LogSummary::synced_late`]), and a SIGKILL of the daemon loses only what was answered
+//! in that last moment: the reader recovers the chunk being written from its blocks. Every
+//! `flush_ms` the chunk is ended (its index written) and the statistics logged.
+//!
+//! What a power loss costs is the fsync thread's ([`super::fsync`]): what the OS had before
+//! its last completed `fdatasync` is on disk.
+//!
 //! ## Failures
 //!
 //! A write error (a full disk, an I/O error) never stops the daemon and is never silent:
 //! - the first error of an outage is printed at once on stderr with the file path and the OS
 //!   error;
-//! - the failed file is abandoned as it is (it stays readable up to its last flushed chunk;
-//!   a file that got no record is removed);
+//! - the failed file is abandoned as it is (it stays readable up to what the OS took; a
+//!   file that got no record is removed);
 //! - every record that is not known to be in the file is counted as dropped: the records
-//!   written since the last successful flush, and every record that arrives while no file
-//!   works;
+//!   written since the last successful hand-over to the OS, and every record that arrives
+//!   while no file works;
 //! - every `flush_ms` the writer tries a new file (repeating the live registrations, as after
 //!   a rotation) and says on stderr when logging works again;
 //! - [`LogSummary`] (and so the daemon's final summary and exit status) says how many
 //!   records were lost and why.
 //!
-//! `records` counts records in chunks whose flush succeeded. A file cut by a write error can
-//! hold a few records more than counted (the chunk in flight may have reached the disk), but
-//! never fewer.
+//! `records` counts records whose hand-over to the OS succeeded. A file cut by a write error
+//! can hold a few records more than counted (part of a failed write may have reached the
+//! disk), but never fewer.
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
@@ -38,6 +52,7 @@ use fop_log::record::LogRequest;
 use fop_log::scene;
 use fop_log::wire::{self, Code, WireContact, kind};
 
+use super::fsync::{Fsync, FsyncSummary};
 use super::record::{Record, log_request, log_response};
 use crate::config::Config;
 use crate::live::LiveFeed;
@@ -224,8 +239,8 @@ pub struct LogSummary {
     /// Files written, in order (files that failed before holding a record are removed and
     /// not listed).
     pub files: Vec<PathBuf>,
-    /// Records written (each is one request message and one response message) in chunks
-    /// whose flush succeeded.
+    /// Records written (each is one request message and one response message) and handed
+    /// to the OS successfully.
     pub records: u64,
     /// Records lost: `dropped_queue_full + dropped_write_error` (zero in a healthy run).
     pub dropped: u64,
@@ -237,7 +252,18 @@ pub struct LogSummary {
     pub write_failures: u64,
     /// The first write error (file path and OS error), if any.
     pub first_error: Option<String>,
+    /// Longest time from a record's answer being sent to the record being handed to the
+    /// OS, in µs (what a SIGKILL of the daemon can lose).
+    pub sync_lag_max_us: f64,
+    /// Records handed to the OS more than [`SYNC_PROMISE_NS`] after their answer was sent.
+    pub synced_late: u64,
+    /// What the fsync thread did (all zero with `fsync_ms = 0`).
+    pub fsync: FsyncSummary,
 }
+
+/// The time within which the writer means to hand a record to the OS after its answer was
+/// sent: 1 ms. [`LogSummary::synced_late`] counts the records it missed it for.
+pub const SYNC_PROMISE_NS: u64 = 1_000_000;
 
 /// Handle of the writer thread.
 pub struct LogWriter {
@@ -299,6 +325,10 @@ impl LogWriter {
             retry_at: Instant::now(),
             sessions: HashMap::new(),
             live,
+            fsync: (cfg.fsync_ms > 0).then(|| Fsync::start(Duration::from_millis(cfg.fsync_ms))),
+            unsynced: Vec::with_capacity(4096),
+            sync_lag_max_ns: 0,
+            synced_late: 0,
         };
         // The first file must open (a read-only directory is a setup error); a write error,
         // even into the first file, is counted and retried like any later one.
@@ -365,25 +395,20 @@ impl Drop for LogWriter {
 struct McapFile {
     log: LogFile<Guarded>,
     path: PathBuf,
-    /// Records written since the last successful flush (lost if the next flush fails).
+    /// Records written since the last successful hand-over to the OS (lost if the next one
+    /// fails).
     unflushed: u64,
-    /// Records in this file whose flush succeeded.
+    /// Records in this file that the OS took.
     durable: u64,
     /// Bytes accepted by the sink (the file size, for rotation).
     bytes: Arc<AtomicU64>,
 }
 
-/// Turns an MCAP error into one that names the file (and keeps the OS error).
-fn file_error(path: &Path) -> impl FnOnce(mcap::McapError) -> LogError + '_ {
-    move |e| match e {
-        mcap::McapError::Io(source) => LogError::Io {
-            path: path.to_path_buf(),
-            source,
-        },
-        other => LogError::Io {
-            path: path.to_path_buf(),
-            source: std::io::Error::other(other.to_string()),
-        },
+/// Turns a write error into one that names the file (and keeps the OS error).
+fn file_error(path: &Path) -> impl FnOnce(std::io::Error) -> LogError + '_ {
+    move |source| LogError::Io {
+        path: path.to_path_buf(),
+        source,
     }
 }
 
@@ -421,9 +446,18 @@ impl McapFile {
         r.map_err(file_error(&self.path))
     }
 
-    /// Finishes the chunk and hands everything to the OS.
-    fn flush(&mut self) -> Result<(), LogError> {
-        let r = self.log.flush();
+    /// Hands everything written to the OS (the chunk stays open).
+    fn sync(&mut self) -> Result<(), LogError> {
+        let r = self.log.sync();
+        r.map_err(file_error(&self.path))?;
+        self.durable += self.unflushed;
+        self.unflushed = 0;
+        Ok(())
+    }
+
+    /// Ends the chunk (its header and index) and hands everything to the OS.
+    fn end_chunk(&mut self) -> Result<(), LogError> {
+        let r = self.log.end_chunk();
         r.map_err(file_error(&self.path))?;
         self.durable += self.unflushed;
         self.unflushed = 0;
@@ -470,6 +504,12 @@ struct WriterState {
     sessions: HashMap<u64, Session>,
     /// The live Foxglove view, if `--foxglove-ws` is on.
     live: Option<LiveFeed>,
+    /// The fsync thread, if `fsync_ms` is not 0.
+    fsync: Option<Fsync>,
+    /// Answer times (ns since the epoch) of the records written but not yet handed to the OS.
+    unsynced: Vec<u64>,
+    sync_lag_max_ns: u64,
+    synced_late: u64,
 }
 
 fn now_ns() -> u64 {
@@ -504,8 +544,35 @@ impl WriterState {
                 return Err((false, e));
             }
         }
+        if let Some(fs) = &self.fsync {
+            fs.track(&path);
+        }
         self.files.push(path);
         Ok(f)
+    }
+
+    /// Hands what was written to the OS, and measures how long after their answers.
+    fn sync(&mut self) {
+        let Some(f) = self.file.as_mut() else {
+            return;
+        };
+        match f.sync() {
+            Ok(()) => self.note_synced(),
+            Err(e) => self.fail(&e),
+        }
+    }
+
+    /// The records written so far are with the OS: their lag from answer to hand-over.
+    fn note_synced(&mut self) {
+        let now = now_ns();
+        for &t in &self.unsynced {
+            let lag = now.saturating_sub(t);
+            self.sync_lag_max_ns = self.sync_lag_max_ns.max(lag);
+            if lag > SYNC_PROMISE_NS {
+                self.synced_late += 1;
+            }
+        }
+        self.unsynced.clear();
     }
 
     fn dropped_queue_full(&self) -> u64 {
@@ -518,7 +585,8 @@ impl WriterState {
         let data = serde_json::json!({
             "t_ns": t, "records": self.records, "dropped": q + self.dropped_write,
             "dropped_queue_full": q, "dropped_write_error": self.dropped_write,
-            "file_index": self.file_index - 1
+            "file_index": self.file_index - 1,
+            "sync_lag_max_ns": self.sync_lag_max_ns, "synced_late": self.synced_late
         })
         .to_string();
         let f = self.file.as_mut().expect("file open");
@@ -529,6 +597,7 @@ impl WriterState {
     /// the first error of an outage, removes the file if it holds no record.
     fn fail(&mut self, err: &LogError) {
         self.write_failures += 1;
+        self.unsynced.clear();
         if let Some(f) = self.file.take() {
             self.records -= f.unflushed;
             self.dropped_write += f.unflushed;
@@ -560,7 +629,7 @@ impl WriterState {
         let r = self
             .create_file()
             .map_err(|(_, e)| e)
-            .and_then(|mut f| match f.flush() {
+            .and_then(|mut f| match f.end_chunk() {
                 Ok(()) => Ok(f),
                 Err(e) => {
                     drop(f);
@@ -602,6 +671,10 @@ impl WriterState {
         f.durable += f.unflushed;
         f.unflushed = 0;
         self.file = None;
+        self.note_synced();
+        if let Some(fs) = &self.fsync {
+            fs.retire();
+        }
         Ok(())
     }
 
@@ -669,6 +742,7 @@ impl WriterState {
                     if let Some(f) = self.file.as_mut() {
                         f.unflushed += 1;
                     }
+                    self.unsynced.push(rec.t_ns + rec.handle_ns);
                 }
                 Err(e) => {
                     self.dropped_write += 1;
@@ -746,12 +820,13 @@ impl WriterState {
         }
         let r = self.write_stats().and_then(|()| {
             let f = self.file.as_mut().expect("file open");
-            f.flush()
+            f.end_chunk()
         });
         if let Err(e) = r {
             self.fail(&e);
             return;
         }
+        self.note_synced();
         let f = self.file.as_ref().expect("file open");
         if f.size() >= self.cfg.max_file_bytes
             && let Err(e) = self.finish_file()
@@ -772,6 +847,10 @@ impl WriterState {
                 if n >= 4096 {
                     break;
                 }
+            }
+            if n > 0 {
+                // Before anything else: the batch goes to the OS (see the module docs).
+                self.sync();
             }
             if last_flush.elapsed() >= flush_every {
                 last_flush = Instant::now();
@@ -794,6 +873,7 @@ impl WriterState {
         {
             self.fail(&e);
         }
+        let fsync = self.fsync.take().map(Fsync::finish).unwrap_or_default();
         let q = self.dropped_queue_full();
         LogSummary {
             files: std::mem::take(&mut self.files),
@@ -803,6 +883,9 @@ impl WriterState {
             dropped_write_error: self.dropped_write,
             write_failures: self.write_failures,
             first_error: self.first_error.take(),
+            sync_lag_max_us: self.sync_lag_max_ns as f64 / 1e3,
+            synced_late: self.synced_late,
+            fsync,
         }
     }
 }
