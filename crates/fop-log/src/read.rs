@@ -500,10 +500,7 @@ fn lz4_complete_blocks(frame: &[u8]) -> Result<Option<usize>, String> {
     if frame.len() < p {
         return Ok(None);
     }
-    loop {
-        let Some(size) = u32_at(frame, p) else {
-            break;
-        };
+    while let Some(size) = u32_at(frame, p) {
         if size == 0 {
             break; // the end mark: the frame is complete
         }

@@ -70,10 +70,12 @@ fn payload(rng: &mut Rng, k: usize) -> Vec<u8> {
     s.into_bytes()
 }
 
+/// The file as it stood after a sync, with the number of messages written before it.
+type Snapshot = (usize, Vec<u8>);
+
 /// Writes `n` messages, syncing every few and ending a chunk now and then, and returns the
-/// messages, the file as it stood after each sync (with the number of messages written
-/// before it) and the finished file.
-fn write_log(n: usize) -> (Vec<Msg>, Vec<(usize, Vec<u8>)>, Vec<u8>) {
+/// messages, the file as it stood after each sync and the finished file.
+fn write_log(n: usize) -> (Vec<Msg>, Vec<Snapshot>, Vec<u8>) {
     let sink = Shared::default();
     let mut log = LogFile::create(sink.clone()).unwrap();
     let mut rng = Rng(0x00f0_0d26);
@@ -92,7 +94,7 @@ fn write_log(n: usize) -> (Vec<Msg>, Vec<(usize, Vec<u8>)>, Vec<u8>) {
         let data = payload(&mut rng, k);
         log.write(topic, t, &data).unwrap();
         written.push((topic, t, data));
-        if rng.next() % 3 == 0 {
+        if rng.next().is_multiple_of(3) {
             log.sync().unwrap();
             snapshots.push((written.len(), sink.bytes()));
         }

@@ -105,6 +105,13 @@ pub struct Config {
     pub server_cpu: Option<usize>,
     /// Pin the MCAP writer thread to this CPU.
     pub writer_cpu: Option<usize>,
+    /// Run the MCAP writer thread in the `SCHED_FIFO` real-time class at this priority
+    /// (1..=99; 0 = normal scheduling). It then runs as soon as it wakes, so records reach
+    /// the OS within about a millisecond of their answer even when every CPU is busy. At
+    /// the lowest priority, 1 (the default), it is ahead of normal threads only: it works in
+    /// short bursts and sleeps, and never waits for the server thread. Needs `CAP_SYS_NICE`
+    /// or `RLIMIT_RTPRIO`; without them fopd says so once and runs the writer normally.
+    pub writer_rt_priority: u8,
     /// Serve the log's topics live over the Foxglove WebSocket protocol on this port
     /// (0 picks a free port); off if `None`. Fed by the MCAP writer thread, so it needs
     /// logging on (see `fopd::live`).
@@ -151,6 +158,7 @@ impl Default for Config {
             scene_period_ms: 20,
             server_cpu: None,
             writer_cpu: None,
+            writer_rt_priority: 1,
             foxglove_ws: None,
             foxglove_host: "127.0.0.1".to_string(),
             foxglove_max_viewers: 4,
@@ -270,6 +278,15 @@ impl Config {
             return bad(
                 "flush_ms",
                 format!("must be in 1..={MAX_FLUSH_MS}, got {}", self.flush_ms),
+            );
+        }
+        if self.writer_rt_priority > 99 {
+            return bad(
+                "writer_rt_priority",
+                format!(
+                    "must be in 0..=99 (0 = normal scheduling), got {}",
+                    self.writer_rt_priority
+                ),
             );
         }
         if self.fsync_ms > MAX_FLUSH_MS {
@@ -506,6 +523,20 @@ pub fn pin_current_thread(cpu: usize) -> std::io::Result<()> {
     Ok(())
 }
 
+/// Puts the calling thread in the `SCHED_FIFO` real-time class at `priority` (1..=99): it
+/// then runs as soon as it wakes, ahead of every normal thread. Needs `CAP_SYS_NICE` or an
+/// `RLIMIT_RTPRIO` of at least `priority`; the error says which is missing.
+pub fn set_realtime_priority(priority: u8) -> std::io::Result<()> {
+    let param = libc::sched_param {
+        sched_priority: i32::from(priority),
+    };
+    // SAFETY: sched_setscheduler on the calling thread (pid 0) with a valid sched_param.
+    if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -632,6 +663,14 @@ mod tests {
         }
         .validate()
         .expect("fsync_ms = 0 turns the fsync thread off");
+        let e = rejected(Config {
+            writer_rt_priority: 100,
+            ..Config::default()
+        });
+        assert!(
+            e.contains("writer_rt_priority") && e.contains("0..=99"),
+            "{e}"
+        );
         let e = rejected(Config {
             max_file_bytes: u64::MAX,
             ..Config::default()

@@ -93,6 +93,8 @@ struct RunArgs {
     server_cpu: Option<usize>,
     #[arg(long, help = dflt("Pin the MCAP writer thread to this CPU", "not pinned"))]
     writer_cpu: Option<usize>,
+    #[arg(long, help = dflt("SCHED_FIFO priority of the MCAP writer thread, so records reach the OS within ~1 ms on a busy machine (0 = normal scheduling; needs CAP_SYS_NICE or RLIMIT_RTPRIO)", defaults().writer_rt_priority))]
+    writer_rt_priority: Option<u8>,
     #[arg(long, value_name = "PORT", help = dflt("Serve the log's topics live over the Foxglove WebSocket protocol on this port (0 = a free port); fed by the MCAP writer, never by the server thread", "off"))]
     foxglove_ws: Option<u16>,
     #[arg(long, help = dflt("Address of the live Foxglove server (the daemon warns when it is not loopback)", defaults().foxglove_host))]
@@ -150,6 +152,12 @@ struct ClientArgs {
     /// The daemon's iceoryx2 root directory (its --ipc-root).
     #[arg(long, value_name = "DIR")]
     ipc_root: Option<PathBuf>,
+    /// Print a line per request on stdout as it completes: `ans SEQ T_NS RTT_NS` for an
+    /// answer (SEQ as the daemon logs it, T_NS the Unix time it arrived), `fail T_NS` for a
+    /// failure; written out every few milliseconds, so a client that is killed loses only
+    /// the last few (for the fault and soak tests, which match them against the log).
+    #[arg(long)]
+    trace: bool,
 }
 
 /// An octal file mode such as `640` or `0o640`.
@@ -217,6 +225,9 @@ fn build_config(a: &RunArgs) -> Result<Config, String> {
     }
     if a.writer_cpu.is_some() {
         cfg.writer_cpu = a.writer_cpu;
+    }
+    if let Some(v) = a.writer_rt_priority {
+        cfg.writer_rt_priority = v;
     }
     if a.foxglove_ws.is_some() {
         cfg.foxglove_ws = a.foxglove_ws;
@@ -416,35 +427,89 @@ fn client_cmd(a: &ClientArgs) -> Result<(), String> {
             Err(e) => return Err(e.to_string()),
         }
     }
-    println!("registered session {}", client.session());
+    use std::io::Write as _;
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    let io = |e: std::io::Error| format!("stdout: {e}");
+    writeln!(
+        out,
+        "registered session {} client {:032x}",
+        client.session(),
+        client.id()
+    )
+    .map_err(io)?;
+    if a.trace {
+        writeln!(out, "ans {} {} 0", client.last_response().seq, unix_ns()).map_err(io)?;
+    }
+    out.flush().map_err(io)?;
     let period = Duration::from_secs_f64(1.0 / a.rate_hz);
     let start = Instant::now();
-    let (mut ok, mut failed) = (0u64, 0u64);
+    let mut last_flush = Instant::now();
+    let (mut ok, mut failed, mut late) = (0u64, 0u64, 0u64);
+    let mut rtt_us = Vec::new();
     let mut k = 0u64;
     while a.count == 0 || k < a.count {
-        let due = start + period * k as u32;
+        let due = start + period.mul_f64(k as f64);
         let now = Instant::now();
         if due > now {
             std::thread::sleep(due - now);
         }
         let t = k as f64 / a.rate_hz;
-        match client.solve_at(demo::wrench_at(t), demo::pose_at(t)) {
-            Ok(r) if r.status() == Some(fop::Status::Optimal) => ok += 1,
-            Ok(_) => failed += 1,
+        let sent = Instant::now();
+        let r = client.solve_at(demo::wrench_at(t), demo::pose_at(t));
+        let rtt = sent.elapsed();
+        match &r {
+            Ok(resp) => {
+                if resp.status() == Some(fop::Status::Optimal) {
+                    ok += 1;
+                } else {
+                    failed += 1;
+                }
+                // Late: the answer came after the next request was due.
+                if rtt > period {
+                    late += 1;
+                }
+                rtt_us.push(rtt.as_secs_f64() * 1e6);
+                if a.trace {
+                    let seq = resp.seq;
+                    writeln!(out, "ans {seq} {} {}", unix_ns(), rtt.as_nanos()).map_err(io)?;
+                }
+            }
             Err(e) => {
                 failed += 1;
+                if a.trace {
+                    writeln!(out, "fail {}", unix_ns()).map_err(io)?;
+                }
                 if !a.keep_going {
+                    let _ = out.flush();
                     return Err(format!("request {k}: {e}"));
                 }
             }
         }
+        if last_flush.elapsed() >= Duration::from_millis(5) {
+            out.flush().map_err(io)?;
+            last_flush = Instant::now();
+        }
         k += 1;
     }
-    println!(
+    let rtt = demo::Percentiles::of(&mut rtt_us);
+    writeln!(
+        out,
         "{}",
-        serde_json::json!({"ok": ok, "failed": failed, "reregistrations": client.reregistrations()})
-    );
+        serde_json::json!({
+            "ok": ok, "failed": failed, "late": late,
+            "reregistrations": client.reregistrations(),
+            "round_trip_us": {"p50": rtt.p50, "p99": rtt.p99, "p999": rtt.p999, "max": rtt.max},
+        })
+    )
+    .map_err(io)?;
+    out.flush().map_err(io)?;
     Ok(())
+}
+
+fn unix_ns() -> u128 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos())
 }
 
 fn main() -> ExitCode {

@@ -70,7 +70,7 @@ use fop_log::check::{Accepted, Limits, Rejection, check_request};
 use fop_log::wire::{MAX_CONTACTS, WireContact};
 
 use crate::config::{self, Config, ServerMode};
-use crate::log::{LogShared, LogSummary, LogWriter, Record};
+use crate::log::{LogProducer, LogSummary, LogWriter, Record};
 use crate::msg::{self, Code, MessageWriter, Request, Response, kind};
 
 /// A daemon failure (setup only; request errors become error responses).
@@ -376,7 +376,7 @@ impl Daemon {
             }
             None => None,
         };
-        let log = match &cfg.log_dir {
+        let mut log = match &cfg.log_dir {
             Some(dir) => Some(LogWriter::start_full(
                 &cfg,
                 dir,
@@ -387,7 +387,7 @@ impl Daemon {
             )?),
             None => None,
         };
-        let log_shared = log.as_ref().map(|l| l.shared());
+        let log_producer = log.as_mut().and_then(LogWriter::producer);
 
         let janitor = spawn_janitor(self.stop.clone(), ipc_cfg.clone());
         if let Some(tx) = ready {
@@ -410,7 +410,7 @@ impl Daemon {
                     notifier: None,
                 })
                 .collect(),
-            log: log_shared,
+            log: log_producer,
             next_id: AtomicU64::new(0),
             summary: RunSummary::default(),
             live_clients: Vec::with_capacity(max_ports),
@@ -522,7 +522,7 @@ struct Core<'a> {
     limits: Limits,
     node: &'a Node<ipc::Service>,
     slots: Vec<Slot>,
-    log: Option<Arc<LogShared>>,
+    log: Option<LogProducer>,
     next_id: AtomicU64,
     summary: RunSummary,
     live_clients: Vec<u128>,
@@ -632,7 +632,7 @@ impl Core<'_> {
         if req.kind == kind::SOLVE {
             self.summary.solves += 1;
         }
-        if let (Some(log), Some(response)) = (&self.log, logged) {
+        if let (Some(log), Some(response)) = (&mut self.log, logged) {
             let id = self.next_id.fetch_add(1, Ordering::Relaxed);
             let request = if req.kind == kind::REGISTER {
                 req.clone()

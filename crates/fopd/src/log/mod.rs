@@ -1,8 +1,8 @@
 //! MCAP logging of every request and response, off the hot path.
 //!
 //! The server thread copies each handled request/response pair into a fixed-size
-//! [`Record`] and pushes it into a bounded lock-free `crossbeam` `ArrayQueue` (no allocation,
-//! no lock, no I/O). A writer thread ([`writer`]) pops records, turns them into their log
+//! [`Record`] and pushes it into a bounded single-producer single-consumer ring ([`ring`]:
+//! no allocation, no lock, no I/O, and neither side ever waits for the other). A writer thread ([`writer`]) pops records, turns them into their log
 //! form ([`record`]) and writes them into an MCAP file in the layout of `fop_log::file`
 //! (topics and schemas: see the `fop_log` crate docs).
 //!
@@ -29,9 +29,12 @@
 
 pub mod fsync;
 pub mod record;
+pub mod ring;
 pub mod writer;
 
 pub use fop_log::LogError;
 pub use fsync::FsyncSummary;
 pub use record::{Record, log_request, log_response};
-pub use writer::{LogShared, LogSink, LogSummary, LogWriter, Opener, SYNC_PROMISE_NS, file_opener};
+pub use writer::{
+    LogProducer, LogShared, LogSink, LogSummary, LogWriter, Opener, SYNC_PROMISE_NS, file_opener,
+};

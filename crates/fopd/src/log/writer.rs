@@ -11,6 +11,16 @@
 //! in that last moment: the reader recovers the chunk being written from its blocks. Every
 //! `flush_ms` the chunk is ended (its index written) and the statistics logged.
 //!
+//! That needs the thread to run when it wakes. On a machine whose CPUs are all busy a normal
+//! thread can wait several milliseconds for one (measured on the 2-vCPU reference VM with
+//! 16 clients at 1 kHz and other builds running: 14–21 % of the records reached the OS
+//! more than 1 ms after their answer, the worst 14–31 ms). So the thread asks for the
+//! real-time class at `writer_rt_priority` (1 by default, the lowest): the same load then
+//! had 0.2 % of the records later than 1 ms, the worst 5 ms (BENCHMARKS.md, issue 26). It
+//! works in short bursts and sleeps, and takes records from a queue that never makes it
+//! wait for the server thread ([`super::ring`]), so at that priority it delays normal
+//! threads by a burst at most.
+//!
 //! What a power loss costs is the fsync thread's ([`super::fsync`]): what the OS had before
 //! its last completed `fdatasync` is on disk.
 //!
@@ -42,7 +52,6 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use crossbeam_queue::ArrayQueue;
 use serde::{Deserialize, Serialize};
 
 use fop_log::LogError;
@@ -54,6 +63,7 @@ use fop_log::wire::{self, Code, WireContact, kind};
 
 use super::fsync::{Fsync, FsyncSummary};
 use super::record::{Record, log_request, log_response};
+use super::ring::{self, Consumer, Producer};
 use crate::config::Config;
 use crate::live::LiveFeed;
 
@@ -211,25 +221,29 @@ impl Seek for Guarded {
 
 /// State shared between the server thread (producer) and the writer thread (consumer).
 pub struct LogShared {
-    queue: ArrayQueue<Record>,
-    pushed: AtomicU64,
     dropped: AtomicU64,
     stop: AtomicBool,
 }
 
 impl LogShared {
-    /// Queues a record without blocking; counts it as dropped if the queue is full.
-    pub fn push(&self, record: Record) {
-        if self.queue.push(record).is_err() {
-            self.dropped.fetch_add(1, Ordering::Relaxed);
-        } else {
-            self.pushed.fetch_add(1, Ordering::Relaxed);
-        }
-    }
-
     /// Records dropped so far because the queue was full.
     pub fn dropped(&self) -> u64 {
         self.dropped.load(Ordering::Relaxed)
+    }
+}
+
+/// The server thread's end of the record queue (there is exactly one; see [`ring`]).
+pub struct LogProducer {
+    ring: Producer<Record>,
+    shared: Arc<LogShared>,
+}
+
+impl LogProducer {
+    /// Queues a record without blocking; counts it as dropped if the queue is full.
+    pub fn push(&mut self, record: Record) {
+        if self.ring.push(record).is_err() {
+            self.shared.dropped.fetch_add(1, Ordering::Relaxed);
+        }
     }
 }
 
@@ -257,6 +271,8 @@ pub struct LogSummary {
     pub sync_lag_max_us: f64,
     /// Records handed to the OS more than [`SYNC_PROMISE_NS`] after their answer was sent.
     pub synced_late: u64,
+    /// True if the writer thread ran in the real-time class (`writer_rt_priority`).
+    pub writer_realtime: bool,
     /// What the fsync thread did (all zero with `fsync_ms = 0`).
     pub fsync: FsyncSummary,
 }
@@ -268,6 +284,7 @@ pub const SYNC_PROMISE_NS: u64 = 1_000_000;
 /// Handle of the writer thread.
 pub struct LogWriter {
     shared: Arc<LogShared>,
+    producer: Option<LogProducer>,
     thread: Option<JoinHandle<LogSummary>>,
 }
 
@@ -295,11 +312,10 @@ impl LogWriter {
             source,
         })?;
         let shared = Arc::new(LogShared {
-            queue: ArrayQueue::new(cfg.queue_capacity),
-            pushed: AtomicU64::new(0),
             dropped: AtomicU64::new(0),
             stop: AtomicBool::new(false),
         });
+        let (producer, consumer) = ring::ring(cfg.queue_capacity);
         let stem = format!(
             "fopd-{}-{}",
             std::time::SystemTime::now()
@@ -313,6 +329,7 @@ impl LogWriter {
             dir: dir.to_path_buf(),
             stem,
             shared: shared.clone(),
+            queue: consumer,
             opener,
             file: None,
             file_index: 0,
@@ -329,6 +346,7 @@ impl LogWriter {
             unsynced: Vec::with_capacity(4096),
             sync_lag_max_ns: 0,
             synced_late: 0,
+            realtime: false,
         };
         // The first file must open (a read-only directory is a setup error); a write error,
         // even into the first file, is counted and retried like any later one.
@@ -338,6 +356,7 @@ impl LogWriter {
             Err((false, e)) => state.fail(&e),
         }
         let writer_cpu = cfg.writer_cpu;
+        let rt_priority = cfg.writer_rt_priority;
         let thread = std::thread::Builder::new()
             .name("fopd-mcap".into())
             .spawn(move || {
@@ -346,6 +365,14 @@ impl LogWriter {
                 {
                     eprintln!("fopd: cannot pin the MCAP writer thread to CPU {cpu}: {e}");
                 }
+                if rt_priority > 0 {
+                    match crate::config::set_realtime_priority(rt_priority) {
+                        Ok(()) => state.realtime = true,
+                        Err(e) => eprintln!(
+                            "fopd: cannot give the MCAP writer thread real-time priority {rt_priority} ({e}); it runs at normal priority, so on a busy machine a SIGKILL of the daemon may lose more than the last millisecond of the log (give fopd CAP_SYS_NICE or an RLIMIT_RTPRIO of {rt_priority}, or set writer_rt_priority = 0)"
+                        ),
+                    }
+                }
                 state.run()
             })
             .map_err(|source| LogError::Io {
@@ -353,14 +380,19 @@ impl LogWriter {
                 source,
             })?;
         Ok(LogWriter {
+            producer: Some(LogProducer {
+                ring: producer,
+                shared: shared.clone(),
+            }),
             shared,
             thread: Some(thread),
         })
     }
 
-    /// The producer side.
-    pub fn shared(&self) -> Arc<LogShared> {
-        self.shared.clone()
+    /// The producer side, for the server thread: the first call gets it, later ones `None`
+    /// (the queue has a single producer).
+    pub fn producer(&mut self) -> Option<LogProducer> {
+        self.producer.take()
     }
 
     /// Records dropped so far because the queue was full.
@@ -490,6 +522,7 @@ struct WriterState {
     dir: PathBuf,
     stem: String,
     shared: Arc<LogShared>,
+    queue: Consumer<Record>,
     opener: Opener,
     file: Option<McapFile>,
     file_index: u32,
@@ -510,6 +543,8 @@ struct WriterState {
     unsynced: Vec<u64>,
     sync_lag_max_ns: u64,
     synced_late: u64,
+    /// True if the thread runs in the real-time class (`writer_rt_priority`).
+    realtime: bool,
 }
 
 fn now_ns() -> u64 {
@@ -841,7 +876,7 @@ impl WriterState {
         loop {
             let stopping = self.shared.stop.load(Ordering::Acquire);
             let mut n = 0;
-            while let Some(rec) = self.shared.queue.pop() {
+            while let Some(rec) = self.queue.pop() {
                 self.write_record(&rec);
                 n += 1;
                 if n >= 4096 {
@@ -885,6 +920,7 @@ impl WriterState {
             first_error: self.first_error.take(),
             sync_lag_max_us: self.sync_lag_max_ns as f64 / 1e3,
             synced_late: self.synced_late,
+            writer_realtime: self.realtime,
             fsync,
         }
     }

@@ -1,6 +1,8 @@
 //! Helpers shared by the fopd integration tests.
 #![allow(dead_code)]
 
+pub mod trace;
+
 use std::path::PathBuf;
 use std::sync::mpsc;
 use std::thread::JoinHandle;
