@@ -209,7 +209,10 @@ pub fn check_forces(problem: &Problem, sol: &Solution, rel: f64) -> Result<f64, 
         } else {
             fscale * pmax.max(1e-3)
         };
-        if r > rel * s.max(1e-9) * m as f64 {
+        // The same absolute slack of 1e-12 as the cone and bound checks above: with no
+        // load (w = 0) the forces are numerically zero and their scale alone is no yardstick
+        // (fuzz target `solver`: forces of 1e-14 N balancing to 2.5e-14).
+        if r > rel * s.max(1e-9) * m as f64 + 1e-12 {
             return Err(format!(
                 "equilibrium row {k} off by {r:.3e} (force scale {fscale:.3e})"
             ));

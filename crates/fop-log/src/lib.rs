@@ -15,7 +15,7 @@
 //! | `/fopd/response` | `fopd.Response` (JSON Schema) | every response |
 //! | `/fopd/tf` | `foxglove.FrameTransform` (protobuf) | world → object frame of each session (throttled) |
 //! | `/fopd/scene` | `foxglove.SceneUpdate` (protobuf) | the object, its contacts and an arrow per contact force, in the object frame (throttled) |
-//! | `/fopd/stats` | `fopd.Stats` (JSON Schema) | records written and dropped, at each flush and at the end |
+//! | `/fopd/stats` | `fopd.Stats` (JSON Schema) | records written and dropped, and how late records reached the OS (`sync_lag_max_ns`, `synced_late`), at each chunk end (`flush_ms`) and at the end |
 
 #![warn(missing_docs)]
 

@@ -457,16 +457,16 @@ pub fn read_problems(text: &str) -> Vec<Entry> {
     entries
 }
 
-/// The full reader's [`read_problems`] (every line through a `Value`), for the tests that
-/// compare the two.
-#[cfg(test)]
-pub(crate) fn read_problems_by_value(text: &str) -> Vec<Entry> {
+/// The full reader alone: [`read_problems`] with every document through a `Value`, never
+/// the typed reader. Both must give the same entries for every input (the unit tests and
+/// the fuzz target `problem_reader` in `fuzz/` compare them); use [`read_problems`].
+pub fn read_problems_by_value(text: &str) -> Vec<Entry> {
     read_documents(text).into_iter().map(entry_of).collect()
 }
 
-/// The full reader's [`read_problem_line`], for the tests that compare the two.
-#[cfg(test)]
-pub(crate) fn read_problem_line_by_value(line: usize, text: &str) -> Entry {
+/// The full reader alone for one line: [`read_problem_line`] without the typed reader (for
+/// the tests and the fuzz target that compare the two).
+pub fn read_problem_line_by_value(line: usize, text: &str) -> Entry {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     entry_of(document(line, json::parse(text)))
 }

@@ -524,7 +524,10 @@ impl Solver {
             && let Some(ws) = self.warm
         {
             match self.warm_start::<K>(ws) {
-                Outcome::Done(status) => {
+                // A warm start that ends in numerical trouble is discarded like one that
+                // runs out of steps: the cold solve below decides (fuzz target `solver`:
+                // after a solve with no load, the warm start from its zero forces failed).
+                Outcome::Done(status) if status != Status::NumericalTrouble => {
                     self.solution.warm_started = true;
                     return status;
                 }

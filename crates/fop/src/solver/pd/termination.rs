@@ -227,7 +227,8 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
             add_values(pb.soft_f, &mut values);
             let value = K::value(&values);
             trace!("   certify rp {:.3e} value {value:.9e}", r.norm());
-            if r.norm() <= CERTIFY_RESIDUAL * (1.0 + K::force_scale(value)) {
+            // An infinite value (forces that overflowed) would pass any residual test.
+            if value.is_finite() && r.norm() <= CERTIFY_RESIDUAL * (1.0 + K::force_scale(value)) {
                 return Some(value);
             }
             metric &= r.norm() < last;

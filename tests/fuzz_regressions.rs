@@ -1,0 +1,103 @@
+//! Inputs the fuzz targets of `fuzz/` found, kept as regression tests (issue 26): each is the
+//! input as the target saw it, checked the way the target checks it.
+
+use fop_workspace::check::verify_solution;
+
+/// Solves `json` (a problem document) cold with `rel_tol` and checks the answer as the fuzz
+/// target `solver` does.
+fn solve_and_verify(json: &str, rel_tol: f64) {
+    let file = fop_models::format::read_problem_line(1, json)
+        .problem
+        .expect("the problem reads");
+    let problem = file.to_problem();
+    let settings = fop::Settings {
+        rel_tol,
+        ..fop::Settings::default()
+    };
+    let mut solver = fop::Solver::new(&problem, settings).expect("a valid grasp");
+    let sol = solver.solve();
+    verify_solution(&problem, sol, settings.rel_tol, settings.abs_tol)
+        .unwrap_or_else(|e| panic!("{e}: {:?} value {}", sol.status, sol.value));
+}
+
+/// `solver`, found in its first minute: no load at all (w = 0), `sum_squares`, 11 contacts.
+/// The solver answers optimal with forces of about 1e-14 N (value 7e-27) that balance to
+/// 2.5e-14; the independent check measured that against the forces' own scale and called it
+/// unbalanced. It now allows the same absolute 1e-12 as its cone and bound checks.
+#[test]
+fn no_load_sum_squares_forces_of_1e_14_are_balanced() {
+    solve_and_verify(
+        include_str!("data/fuzz/solver-no-load-sum-squares.json"),
+        1e-3,
+    );
+}
+
+/// Solves `json` cold, then warm-started for each of `wrenches`, checking every answer.
+fn solve_warm_and_verify(json: &str, rel_tol: f64, wrenches: &[[f64; 6]]) {
+    let file = fop_models::format::read_problem_line(1, json)
+        .problem
+        .expect("the problem reads");
+    let mut problem = file.to_problem();
+    let settings = fop::Settings {
+        rel_tol,
+        ..fop::Settings::default()
+    };
+    let mut solver = fop::Solver::new(&problem, settings).expect("a valid grasp");
+    for (k, w) in std::iter::once(problem.wrench)
+        .chain(wrenches.iter().copied())
+        .enumerate()
+    {
+        problem.wrench = w;
+        solver.set_wrench(w).unwrap();
+        let sol = solver.solve();
+        verify_solution(&problem, sol, settings.rel_tol, settings.abs_tol).unwrap_or_else(|e| {
+            panic!(
+                "solve {k}: {e}: {:?} value {} bound {}",
+                sol.status, sol.value, sol.lower_bound
+            )
+        });
+    }
+}
+
+/// `solver`: no load, `max_force`, 6 contacts, solved twice: the cold solve is optimal, the
+/// warm-started one (same zero wrench) ended in numerical trouble.
+#[test]
+fn a_warm_start_after_a_solve_with_no_load_is_decided() {
+    let zero = [0.0, 0.0, -0.0, 0.0, 0.0, -0.0];
+    solve_warm_and_verify(
+        include_str!("data/fuzz/solver-no-load-warm-max-force.json"),
+        1e-3,
+        &[zero],
+    );
+}
+
+/// `daemon_request`: a register a client could send, valid to the daemon's checks, with
+/// friction coefficients of 1.8e-304 and 2.1e-314 and a lower target of 1.4e-309. The
+/// solver's forces overflowed (7e298, then inf), the infinite value passed the residual
+/// test of its certification, and the answer claimed holding forces (`lower_target_exceeded`)
+/// that were inf and NaN; the daemon sent them. Forces an answer claims must hold the
+/// object, and so be finite.
+#[test]
+fn forces_an_early_exit_claims_are_finite_and_hold_the_object() {
+    let json = include_str!("data/fuzz/daemon-register-tiny-mu-lower-target.json");
+    let problem = fop_models::format::read_problem_line(1, json)
+        .problem
+        .expect("the problem reads")
+        .to_problem();
+    let settings = fop::Settings {
+        lower_target: Some(1.390671161567e-309),
+        ..fop::Settings::default()
+    };
+    let mut solver = fop::Solver::new(&problem, settings).expect("the daemon accepts it");
+    let sol = solver.solve();
+    if sol.status.has_feasible_forces() {
+        assert!(
+            sol.value.is_finite(),
+            "{:?} value {}",
+            sol.status,
+            sol.value
+        );
+        fop_workspace::check::check_forces(&problem, sol, 1e-6)
+            .unwrap_or_else(|e| panic!("{:?}: {e}", sol.status));
+    }
+}
