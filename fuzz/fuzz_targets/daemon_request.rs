@@ -124,15 +124,18 @@ fuzz_target!(|data: &[u8]| {
             check_solution(solver.solve(), &|| describe(&fields, contacts, &limits));
         }
         Ok(Accepted::Solve) => {
-            // A registered session (the demo grasp) solving the request's wrench.
-            let mut solver =
-                fop::Solver::new(&fopd::demo::demo_grasp(), fop::Settings::default()).unwrap();
-            match solver.set_wrench(fields.wrench) {
+            // A registered session (the demo grasp, built once) solving the request's wrench.
+            thread_local! {
+                static DEMO: std::cell::RefCell<fop::Solver> = std::cell::RefCell::new(
+                    fop::Solver::new(&fopd::demo::demo_grasp(), fop::Settings::default()).unwrap(),
+                );
+            }
+            DEMO.with_borrow_mut(|solver| match solver.set_wrench(fields.wrench) {
                 Ok(()) => check_solution(solver.solve(), &|| {
                     format!("the demo grasp with wrench {:?}", fields.wrench)
                 }),
                 Err(e) => assert_eq!(e.field, fop::Field::Wrench, "{e}"),
-            }
+            });
         }
         _ => {}
     }

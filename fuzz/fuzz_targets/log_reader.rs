@@ -8,10 +8,13 @@
 //!   transform or stats message, `S` a sync, `C` the end of a chunk, `K` the file cut here
 //!   (as a SIGKILL leaves it: the chunk being written is recovered from its blocks).
 //!
-//! Bits 1–2 pick the export (CSV, JSON Lines, ROS 2 bag). The file is read by
-//! `fop_log::read_log` and replayed with the export as `fop replay --export` does. Nothing
+//! Bits 1–2 pick the export (CSV, JSON Lines, ROS 2 bag). The log is read in memory by
+//! `fop_log::read_log_bytes` (what `fop_log::read_log` does once it has the file's bytes; no
+//! file is written for it, which keeps the target fast) and replayed with the export as
+//! `fop replay --export` does; only an export with something to export writes a file. Nothing
 //! may panic; the reader's state must be consistent (a complete file has no problem, a file
-//! that is not complete says where), and a replay that reads the file must export.
+//! that is not complete says where), reading two topics gives what reading all gives for
+//! them, and a replay that reads the file must export.
 #![no_main]
 
 use std::io::{Cursor, Seek, SeekFrom, Write};
@@ -20,8 +23,10 @@ use std::sync::{Arc, Mutex};
 
 use fop_log::export::{ExportFormat, Exporter};
 use fop_log::file::{LogFile, Topic};
-use fop_log::replay::{ReplayOptions, replay_files_with};
-use fop_log::{FileState, TOPIC_REQUEST, TOPIC_RESPONSE, TOPIC_SCENE, TOPIC_STATS, TOPIC_TF};
+use fop_log::replay::{ReplayOptions, replay_reads_with};
+use fop_log::{
+    FileState, TOPIC_REQUEST, TOPIC_RESPONSE, TOPIC_SCENE, TOPIC_STATS, TOPIC_TF, read_log_bytes,
+};
 use libfuzzer_sys::fuzz_target;
 
 /// A directory of this process's own on a RAM file system (the export syncs its output).
@@ -105,21 +110,7 @@ fuzz_target!(|data: &[u8]| {
     } else {
         build_log(rest)
     };
-    let dir = work_dir();
-    let log = dir.join("in.mcap");
-    let out = dir.join(match (mode >> 1) % 3 {
-        0 => "out.csv",
-        1 => "out.jsonl",
-        _ => "out-bag.mcap",
-    });
-    let format = match (mode >> 1) % 3 {
-        0 => ExportFormat::Csv,
-        1 => ExportFormat::Jsonl,
-        _ => ExportFormat::Ros2,
-    };
-    let _ = std::fs::remove_file(&out);
-    std::fs::write(&log, &bytes).expect("write the log");
-
+    // Every topic once, for the reader's own invariants.
     let topics = [
         TOPIC_REQUEST,
         TOPIC_RESPONSE,
@@ -127,28 +118,55 @@ fuzz_target!(|data: &[u8]| {
         TOPIC_TF,
         TOPIC_STATS,
     ];
-    let read = fop_log::read_log(&log, &topics).expect("a file that exists can be read");
-    match read.state {
+    let all = read_log_bytes(&bytes, &topics);
+    match all.state {
         FileState::Complete => {
-            assert!(read.offset.is_none() && read.problem.is_none() && read.recovered == 0);
+            assert!(all.offset.is_none() && all.problem.is_none() && all.recovered == 0);
         }
-        _ => assert!(read.offset.is_some() && read.problem.is_some(), "{read:?}"),
+        FileState::InProgress => panic!("a log in memory has no writer"),
+        _ => assert!(all.offset.is_some() && all.problem.is_some(), "{all:?}"),
     }
-    assert!(read.offset.is_none_or(|o| o <= bytes.len() as u64));
+    assert!(all.offset.is_none_or(|o| o <= bytes.len() as u64));
 
-    let inputs = [log.clone()];
-    let mut exporter = Exporter::create(format, &out, &inputs, false).expect("a fresh output");
-    match replay_files_with(&inputs, &ReplayOptions::default(), Some(&mut exporter)) {
+    // The replay reads the file again, for its two topics, as `fop replay` does.
+    let read = read_log_bytes(&bytes, &[TOPIC_REQUEST, TOPIC_RESPONSE]);
+    assert_eq!(read.state, all.state);
+    assert_eq!(read.messages[0], all.messages[0]);
+    assert_eq!(read.messages[1], all.messages[1]);
+    let path = PathBuf::from("fuzz.mcap");
+    let mut exporter = None;
+    if !read.messages[0].is_empty() {
+        // An export only when there is something to export (it writes a file).
+        let (format, name) = match (mode >> 1) % 3 {
+            0 => (ExportFormat::Csv, "out.csv"),
+            1 => (ExportFormat::Jsonl, "out.jsonl"),
+            _ => (ExportFormat::Ros2, "out-bag.mcap"),
+        };
+        let out = work_dir().join(name);
+        let _ = std::fs::remove_file(&out);
+        exporter = Some((
+            Exporter::create(format, &out, std::slice::from_ref(&path), false)
+                .expect("a fresh output"),
+            out,
+        ));
+    }
+    let complete = read.state == FileState::Complete;
+    let result = replay_reads_with(
+        [Ok((path, read))],
+        &ReplayOptions::default(),
+        exporter.as_mut().map(|(x, _)| x),
+    );
+    match result {
         Ok(report) => {
             assert!(
                 report.compared + report.protocol_only + report.unreplayable <= report.requests
             );
-            assert_eq!(report.complete, read.state == FileState::Complete);
-            exporter
-                .finish()
-                .expect("the export of a replayed log is written");
+            assert_eq!(report.complete, complete);
+            if let Some((x, out)) = exporter {
+                x.finish().expect("the export of a replayed log is written");
+                let _ = std::fs::remove_file(&out);
+            }
         }
         Err(e) => assert!(!e.to_string().is_empty()),
     }
-    let _ = std::fs::remove_file(&out);
 });

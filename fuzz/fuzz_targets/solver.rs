@@ -100,7 +100,9 @@ fn grasp(p: &mut Params) -> (Problem, Settings, usize) {
             c.max_normal = Some(p.range(2.0, 100.0));
         }
         if kind & 4 != 0 {
-            c.min_normal = Some(p.range(0.0, 2.0));
+            // Below every upper bound (at least 2.0): equal bounds are refused, rightly
+            // (`min_normal` must be less than `max_normal`), and not what this target fuzzes.
+            c.min_normal = Some(p.range(0.0, 1.5));
         }
         contacts.push(c);
     }

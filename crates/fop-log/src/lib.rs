@@ -33,7 +33,7 @@ pub mod wire;
 
 use std::path::PathBuf;
 
-pub use read::{FileState, LogRead, read_log, read_topic};
+pub use read::{FileState, LogRead, read_log, read_log_bytes, read_topic};
 pub use record::{
     LogContact, LogErrorInfo, LogGrasp, LogRequest, LogResponse, LogSettings, Num, kind_name,
 };

@@ -539,6 +539,16 @@ pub fn read_log(path: &Path, topics: &[&str]) -> Result<LogRead, LogError> {
         path: path.to_path_buf(),
         source,
     })?;
+    Ok(read_bytes(&data, topics, in_progress))
+}
+
+/// [`read_log`] of a log already in memory (its state is never `in progress`: no file, no
+/// lock to look at).
+pub fn read_log_bytes(data: &[u8], topics: &[&str]) -> LogRead {
+    read_bytes(data, topics, false)
+}
+
+fn read_bytes(data: &[u8], topics: &[&str], in_progress: bool) -> LogRead {
     let mut w = Walker {
         wanted: topics,
         channels: HashMap::new(),
@@ -546,21 +556,21 @@ pub fn read_log(path: &Path, topics: &[&str]) -> Result<LogRead, LogError> {
         last_good_ns: None,
         recovered: 0,
     };
-    let r = w.walk(&data);
+    let r = w.walk(data);
     let (state, offset, problem) = match r {
         Ok(()) => (FileState::Complete, None, None),
         Err(p) if p.cut && in_progress => (FileState::InProgress, Some(p.offset), Some(p.what)),
         Err(p) if p.cut => (FileState::CutOff, Some(p.offset), Some(p.what)),
         Err(p) => (FileState::Corrupt, Some(p.offset), Some(p.what)),
     };
-    Ok(LogRead {
+    LogRead {
         state,
         messages: w.messages,
         last_good_ns: w.last_good_ns,
         offset,
         problem,
         recovered: w.recovered,
-    })
+    }
 }
 
 /// How much of a file [`is_fopd_log`] reads: the writer puts its channels in the first

@@ -25,7 +25,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::check::{Accepted, Rejection, check_request};
-use crate::read::{FileState, format_utc, read_log};
+use crate::read::{FileState, LogRead, format_utc, read_log};
 use crate::record::{LogRequest, LogResponse};
 use crate::stats::Percentiles;
 use crate::wire::Code;
@@ -361,6 +361,22 @@ pub fn replay_files(paths: &[PathBuf], opts: &ReplayOptions) -> Result<ReplayRep
 pub fn replay_files_with(
     paths: &[PathBuf],
     opts: &ReplayOptions,
+    export: Option<&mut crate::export::Exporter>,
+) -> Result<ReplayReport, ReplayError> {
+    let reads = paths.iter().map(|p| {
+        let read = read_log(p, &[TOPIC_REQUEST, TOPIC_RESPONSE])?;
+        Ok((p.clone(), read))
+    });
+    replay_reads_with(reads, opts, export)
+}
+
+/// Like [`replay_files_with`], on logs as read by [`crate::read`] (or
+/// [`crate::read::read_log_bytes`] for one in memory), each with the path it is reported
+/// under; the reads must hold the topics `/fopd/request` and `/fopd/response`, in that
+/// order. They are taken one at a time, so a lazy iterator reads one file at a time.
+pub fn replay_reads_with(
+    reads: impl IntoIterator<Item = Result<(PathBuf, LogRead), LogError>>,
+    opts: &ReplayOptions,
     mut export: Option<&mut crate::export::Exporter>,
 ) -> Result<ReplayReport, ReplayError> {
     opts.validate().map_err(ReplayError::Options)?;
@@ -376,8 +392,9 @@ pub fn replay_files_with(
         us_logged: Vec::new(),
         us_new: Vec::new(),
     };
-    for path in paths {
-        let read = read_log(path, &[TOPIC_REQUEST, TOPIC_RESPONSE])?;
+    for item in reads {
+        let (path, read) = item?;
+        let path = &path;
         let mut topics = read.messages.into_iter();
         let raw_q = topics.next().unwrap_or_default();
         let raw_r = topics.next().unwrap_or_default();

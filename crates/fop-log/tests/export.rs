@@ -15,7 +15,7 @@ use std::time::Duration;
 
 use fop_log::export::ros2_msgs::{MarkerArray, TfMessage, WrenchStamped, decode};
 use fop_log::export::{ExportFormat, Exporter};
-use fop_log::replay::{ReplayOptions, replay_files_with};
+use fop_log::replay::{ReplayOptions, replay_files_with, replay_reads_with};
 use fop_log::{LogRequest, LogResponse, TOPIC_REQUEST, TOPIC_RESPONSE, read_log};
 use fopd::{Client, ClientOptions, Config, Daemon, ServerMode, WaitMode};
 
@@ -132,6 +132,31 @@ fn export(format: &str, out: &Path, log: &Path) {
     let mut x = Exporter::create(f, out, &logs, false).unwrap();
     let report = replay_files_with(&logs, &ReplayOptions::default(), Some(&mut x)).unwrap();
     assert_eq!(report.mismatches, 0, "{:?}", report.mismatch_list);
+    // The same log replayed from memory (as the fuzz target `log_reader` does) gives the
+    // same report, solve times aside.
+    let bytes = std::fs::read(log).unwrap();
+    let read = fop_log::read_log_bytes(&bytes, &[TOPIC_REQUEST, TOPIC_RESPONSE]);
+    let mem = replay_reads_with(
+        [Ok((log.to_path_buf(), read))],
+        &ReplayOptions::default(),
+        None,
+    )
+    .unwrap();
+    let counts = |r: &fop_log::replay::ReplayReport| {
+        (
+            r.files.clone(),
+            r.complete,
+            r.corrupt,
+            r.requests,
+            r.compared,
+            r.protocol_only,
+            r.unreplayable,
+            r.mismatches,
+            r.statuses.clone(),
+            r.newton_steps_histogram.clone(),
+        )
+    };
+    assert_eq!(counts(&mem), counts(&report));
     let summary = x.finish().unwrap();
     assert_eq!(summary.path, out);
 }

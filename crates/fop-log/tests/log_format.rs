@@ -6,13 +6,18 @@
 //!   reader (Foxglove's) seeks;
 //! - a file cut at any byte reads as a prefix of what was written, and a file as it stood
 //!   right after a `sync` (what a SIGKILL leaves) gives back every message written before
-//!   that sync, the chunk still being written included.
+//!   that sync, the chunk still being written included;
+//! - such a cut file is still read by the `mcap` crate's streaming reader up to the chunk
+//!   being written: every message of the chunks ended before the cut, in order, then an
+//!   error (never a panic, never a message that was not written);
+//! - [`fop_log::read_log_bytes`] reads a log in memory exactly as [`read_log`] reads it from
+//!   a file.
 
 use std::io::{Cursor, Seek, SeekFrom, Write};
 use std::sync::{Arc, Mutex};
 
 use fop_log::file::{LogFile, Topic};
-use fop_log::{FileState, read_log};
+use fop_log::{FileState, read_log, read_log_bytes};
 
 /// An in-memory file that the test can look at while the log writes into it.
 #[derive(Clone, Default)]
@@ -120,6 +125,12 @@ fn ours(bytes: &[u8], tag: &str) -> (FileState, Vec<Vec<Vec<u8>>>, u64) {
     let names: Vec<&str> = Topic::ALL.iter().map(|t| t.name()).collect();
     let r = read_log(&p, &names).unwrap();
     let _ = std::fs::remove_file(&p);
+    let m = read_log_bytes(bytes, &names);
+    assert_eq!(
+        (m.state, &m.messages, m.recovered, m.offset, &m.problem),
+        (r.state, &r.messages, r.recovered, r.offset, &r.problem),
+        "{tag}: the same read in memory as from the file"
+    );
     (r.state, r.messages, r.recovered)
 }
 
@@ -304,4 +315,56 @@ fn a_damaged_block_of_the_chunk_being_written_is_corruption() {
     let (state, got, _) = ours(&bad, "open-bad");
     assert_eq!(state, FileState::Corrupt);
     assert!(got[0].is_empty(), "nothing of a damaged chunk is taken");
+}
+
+/// What the `mcap` crate's streaming reader gets from `bytes` before its first error (if
+/// any): (topic, log time, payload) of each message, and whether it ended in an error.
+fn mcap_stream(bytes: &[u8]) -> (Vec<(String, u64, Vec<u8>)>, bool) {
+    let mut got = Vec::new();
+    let stream = match mcap::MessageStream::new(bytes) {
+        Ok(s) => s,
+        Err(_) => return (got, true),
+    };
+    for m in stream {
+        match m {
+            Ok(m) => got.push((m.channel.topic.clone(), m.log_time, m.data.to_vec())),
+            Err(_) => return (got, true),
+        }
+    }
+    (got, false)
+}
+
+#[test]
+fn a_log_cut_as_a_sigkill_leaves_it_reads_in_the_mcap_crate_up_to_the_open_chunk() {
+    let (written, snapshots, _) = write_log(400);
+    let as_stream = |msgs: &[Msg]| -> Vec<(String, u64, Vec<u8>)> {
+        msgs.iter()
+            .map(|(t, at, d)| (t.name().to_string(), *at, d.clone()))
+            .collect()
+    };
+    // The messages of the chunks ended so far: those before the last `end_chunk` snapshot.
+    let mut closed = 0;
+    let mut saw_closed_chunks = false;
+    for (i, (n, bytes)) in snapshots.iter().enumerate() {
+        let is_end_chunk = n % 150 == 0 && snapshots.get(i + 1).is_none_or(|next| next.0 != *n);
+        if is_end_chunk {
+            closed = *n;
+        }
+        let (got, failed) = mcap_stream(bytes);
+        assert!(
+            failed,
+            "snapshot {i}: a cut file has no footer, the reader says so"
+        );
+        assert_eq!(
+            got,
+            as_stream(&written[..closed]),
+            "snapshot {i} ({n} written, {closed} in ended chunks): the mcap crate reads the \
+             ended chunks, nothing of the open one"
+        );
+        saw_closed_chunks |= closed > 0;
+        // Ours reads more: the open chunk's complete blocks too.
+        let (_, ours_got, _) = ours(bytes, &format!("mcap-cut-{i}"));
+        assert_eq!(ours_got, per_topic(&written[..*n]), "snapshot {i}");
+    }
+    assert!(saw_closed_chunks, "some snapshots follow an ended chunk");
 }
