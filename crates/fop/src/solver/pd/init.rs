@@ -55,16 +55,17 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
             let Some((ds, dy)) = reduced.solve(&rhs, bs + q1s, &q2, K::EPIGRAPH_SHARED) else {
                 return false;
             };
-            let dyl: [f64; 6] = dy.into();
+            let dyl: [F; 6] = std::array::from_fn(|r| F::splat(dy[r]));
+            let dsl = F::splat(ds);
             let mut violation = f64::NEG_INFINITY;
             isa.run_fn(
                 #[inline(always)]
                 || {
                     each_group!(self, pb, |v, _c| {
                         for ch in v.iter_mut() {
-                            ch.back::<K, STEP>(ds, &dyl);
+                            ch.back::<K, STEP>(dsl, &dyl);
                             take_initial::<K, _, _>(ch, primal);
-                            violation = violation.max(ch.violation::<K>(primal));
+                            violation = violation.max(ch.violation::<K>(primal).max_of(ch.n));
                         }
                     })
                 },
@@ -80,7 +81,7 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
             if violation > -1.0 {
                 each_group!(self, pb, |v, _c| {
                     for ch in v.iter_mut() {
-                        ch.shift::<K>(primal, 1.0 + violation);
+                        ch.shift::<K>(primal, F::splat(1.0 + violation));
                     }
                 });
             }
@@ -99,7 +100,7 @@ fn identity_factor<K: Form, const D: usize, const NO: usize>(
 ) -> bool {
     for ch in chunks.iter_mut() {
         ch.identity_scaling();
-        if !ch.factor::<K>(sums) {
+        if ch.factor::<K>(sums).any(ch.n) {
             return false;
         }
     }

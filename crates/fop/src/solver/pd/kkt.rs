@@ -22,7 +22,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::lane_soc::{V, push_lane, zeros};
-use crate::lanes::{F, Mask};
+use crate::lanes::{F, Mask, W};
 use crate::model::{NORMAL, SOC_ORDER};
 use crate::soc::RowStack;
 use crate::solver::pd::form::{Form, QR_COLS};
@@ -82,9 +82,9 @@ impl LaneRhs {
 
 impl<const D: usize, const NO: usize> Chunk<D, NO> {
     /// Factors this chunk's blocks at the current scaling and adds their part of the reduced
-    /// system to `sums`. False if a block is singular.
+    /// system to `sums`. The lanes whose block is singular (their sums are meaningless).
     #[inline(always)]
-    pub(crate) fn factor<K: Form>(&mut self, sums: &mut LaneReduced) -> bool {
+    pub(crate) fn factor<K: Form>(&mut self, sums: &mut LaneReduced) -> Mask {
         let lim = F::splat(EXPLICIT_EP);
         let mut well = self.fric.nt.ep.le(lim);
         if K::OBJECTIVE_CONE {
@@ -92,10 +92,11 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
         }
         let good = self.factor_formed::<K>();
         let redo = well.and(good).not().and(self.act);
-        if redo.any(self.n) {
-            for l in 0..self.n {
+        let mut singular = Mask::default();
+        if redo.any(W) {
+            for l in 0..W {
                 if redo.lane(l) && !self.factor_rows::<K>(l) {
-                    return false;
+                    singular.set(l, true);
                 }
             }
         }
@@ -134,7 +135,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             }
             sums.sigma += F::select(self.act, b.schur, F::zero());
         }
-        true
+        singular
     }
 
     /// The blocks formed from the written-out scalings and factored by Cholesky; the mask
@@ -335,7 +336,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
     /// Back substitution of the constant solve (`C`) or the step's from the global steps
     /// (dσ, dy): the blocks' dx (and du) and every cone's dz = W⁻²(p − M dx).
     #[inline(always)]
-    pub(crate) fn back<K: Form, const C: bool>(&mut self, dsigma: f64, dy: &[f64; 6]) {
+    pub(crate) fn back<K: Form, const C: bool>(&mut self, dsigma: F, dy: &[F; 6]) {
         let b = &self.block;
         let sol = self.solve_ref::<C>();
         let mut v = sol.rho;
@@ -360,11 +361,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             }
             (sol.bu - t) * b.inv_huu
         };
-        let dscalar = if K::EPIGRAPH_SHARED {
-            F::splat(dsigma)
-        } else {
-            du
-        };
+        let dscalar = if K::EPIGRAPH_SHARED { dsigma } else { du };
         let constant = C;
         let (pf, po) = if constant {
             (&self.fric.p1, &self.obj.p1)
@@ -423,7 +420,7 @@ impl<const D: usize> Block<D> {
     /// δ = L⁻ᵀ(−Yᵀdy − z dσ): the back substitution of a right-hand side whose blocks are
     /// zero (the equilibrium correction of a primal point).
     #[inline(always)]
-    pub(crate) fn zero_rhs_step(&self, dsigma: f64, dy: &[f64; 6], shared: bool) -> V<D> {
+    pub(crate) fn zero_rhs_step(&self, dsigma: F, dy: &[F; 6], shared: bool) -> V<D> {
         let mut v = zeros::<D>();
         for j in 0..D {
             let mut t = self.y[j][0] * dy[0];

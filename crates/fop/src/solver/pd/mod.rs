@@ -40,7 +40,7 @@ pub(crate) use walks::Contacts;
 
 use nalgebra::Vector6;
 
-use crate::lanes::W;
+use crate::lanes::{F, W};
 use crate::problem::Objective;
 use crate::soc::max_step_lp;
 use crate::solution::Status;
@@ -330,13 +330,14 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
                     acc_s += ds;
                     acc_y += dy;
                 }
-                let dyl: [f64; 6] = dy.into();
+                let dyl: [F; 6] = std::array::from_fn(|r| F::splat(dy[r]));
+                let dsl = F::splat(ds);
                 isa.run_fn(
                     #[inline(always)]
                     || {
                         each_group!(self, pb, |v, _c| {
                             for ch in v.iter_mut() {
-                                ch.refine_residual::<K, CONSTANT>(ds, &dyl, first, &mut r);
+                                ch.refine_residual::<K, CONSTANT>(dsl, &dyl, first, &mut r);
                             }
                         })
                     },

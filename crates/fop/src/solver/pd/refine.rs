@@ -49,8 +49,8 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
     #[inline(always)]
     pub(crate) fn refine_residual<K: Form, const C: bool>(
         &mut self,
-        dsigma: f64,
-        dy: &[f64; 6],
+        dsigma: F,
+        dy: &[F; 6],
         first: bool,
         acc: &mut RefineSums,
     ) {
@@ -69,11 +69,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
         for r in 0..6 {
             acc.adx[r] += adx[r];
         }
-        let dscalar = if K::EPIGRAPH_SHARED {
-            F::splat(dsigma)
-        } else {
-            sol.du
-        };
+        let dscalar = if K::EPIGRAPH_SHARED { dsigma } else { sol.du };
         let (pf, po) = if constant {
             (self.fric.p1, self.obj.p1)
         } else {
@@ -90,8 +86,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             }
             acc.rhs2 += mask(r2);
         }
-        let dyl: [F; 6] = std::array::from_fn(|r| F::splat(dy[r]));
-        let aty = a_tr_times(&self.a, &dyl);
+        let aty = a_tr_times(&self.a, dy);
         let e1: V<D> = std::array::from_fn(|k| sol.q1[k] - (aty[k] - mtdz_f[k]));
         let mut e = dot(&e1, &e1, D);
         let mut e1u = F::zero();

@@ -40,8 +40,9 @@ pub(crate) struct ResidualSums {
     pub hz: F,
     /// sᵀz.
     pub sz: F,
-    /// Cone degree ν (one per cone and linear row).
-    pub degree: f64,
+    /// Cone degree ν (one per cone and linear row), lane by lane (whole numbers, so any
+    /// order of summation gives the same total).
+    pub degree: F,
 }
 
 impl Default for ResidualSums {
@@ -52,9 +53,43 @@ impl Default for ResidualSums {
             cx_local: F::zero(),
             hz: F::zero(),
             sz: F::zero(),
-            degree: 0.0,
+            degree: F::zero(),
         }
     }
+}
+
+/// The embedding's global variables as lane vectors: one problem's values in every lane
+/// (the contact-per-lane engine) or one problem's per lane (the problem-per-lane engine).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct LaneGlobals {
+    pub y: [F; 6],
+    pub sigma: F,
+    pub tau: F,
+}
+
+impl LaneGlobals {
+    /// One problem's globals in every lane.
+    #[inline(always)]
+    pub fn splat(g: &Globals) -> Self {
+        Self {
+            y: std::array::from_fn(|r| F::splat(g.y[r])),
+            sigma: F::splat(g.sigma),
+            tau: F::splat(g.tau),
+        }
+    }
+}
+
+/// One chunk's dual parts at v = y/τ, lane by lane (zero in lanes without a contact):
+/// the terms whose sums make a [`DualParts`].
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct LaneDual {
+    /// β min − α max.
+    pub bound_term: F,
+    /// dist(y', K*), its square, the normal shift into K* and ‖y'‖.
+    pub dist: F,
+    pub dist2: F,
+    pub shift: F,
+    pub norm: F,
 }
 
 /// The global residuals of the embedding at the current iterate.
@@ -92,7 +127,7 @@ impl Residuals {
             ry,
             rx_sigma,
             rtau,
-            mu: comp / (acc.degree + 1.0),
+            mu: comp / (acc.degree.sum(W) + 1.0),
             pobj: cx / g.tau,
             gap: comp / (g.tau * g.tau),
         }
@@ -102,15 +137,11 @@ impl Residuals {
 impl<const D: usize, const NO: usize> Chunk<D, NO> {
     /// This chunk's residuals r_x, r_z and its parts of the global sums; returns A_iᵀy.
     #[inline(always)]
-    pub(crate) fn residuals<K: Form>(&mut self, g: &Globals, acc: &mut ResidualSums) -> V<D> {
-        let tau = F::splat(g.tau);
+    pub(crate) fn residuals<K: Form>(&mut self, g: &LaneGlobals, acc: &mut ResidualSums) -> V<D> {
+        let tau = g.tau;
         let act = self.act;
         let mask = |x: F| F::select(act, x, F::zero());
-        let scalar = if K::EPIGRAPH_SHARED {
-            F::splat(g.sigma)
-        } else {
-            self.xu
-        };
+        let scalar = if K::EPIGRAPH_SHARED { g.sigma } else { self.xu };
         let (mtz_f, mtz_s) = self.pull_back::<K>(&self.fric.z, &self.obj.z, |r| r.z);
         let m = fric_map(&self.sc, &self.x);
         let mut sz = F::zero();
@@ -119,7 +150,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             sz += self.fric.s[k] * self.fric.z[k];
         }
         let mut hz = F::zero();
-        let mut degree = 1.0;
+        let mut degree = F::splat(1.0);
         if K::OBJECTIVE_CONE {
             let h = K::objective_h::<NO>();
             let mo = K::objective_map::<D, NO>(&self.x, scalar);
@@ -133,7 +164,6 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             }
             degree += 1.0;
         }
-        let mut rows_degree = 0.0;
         if self.any_row {
             let x = self.x;
             for (r, row) in self.rows.iter_mut().enumerate() {
@@ -143,11 +173,10 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
                 row.rz = (row_map(r, &x, scalar) + row.h * tau - row.s) * row.onf;
                 sz += row.s * row.z * row.onf;
                 hz += row.h * row.z;
-                rows_degree += row.onf.sum(self.n);
+                degree += row.onf;
             }
         }
-        let y: [F; 6] = std::array::from_fn(|r| F::splat(g.y[r]));
-        let aty = a_tr_times(&self.a, &y);
+        let aty = a_tr_times(&self.a, &g.y);
         for k in 0..D {
             self.rx[k] = aty[k] - mtz_f[k];
         }
@@ -161,7 +190,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
         }
         acc.sz += mask(sz);
         acc.hz += mask(hz);
-        acc.degree += degree * self.n as f64 + rows_degree;
+        acc.degree += mask(degree);
         let ax = a_times(&self.a, &self.x);
         for r in 0..6 {
             acc.af[r] += ax[r];
@@ -169,20 +198,20 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
         aty
     }
 
-    /// Adds the dual parts at v = y/τ of this chunk's contacts (`cones`, `bounds`) to `p`
-    /// (`aty` = A_iᵀy from [`Chunk::residuals`]): y_i = A_iᵀv + (α_i − β_i)e_z with the bound
-    /// rows' duals α = z_upper/τ, β = z_lower/τ.
+    /// The dual parts at v = y/τ of this chunk's contacts (`cones`, `bounds`; `aty` = A_iᵀy
+    /// from [`Chunk::residuals`], `inv_tau` = 1/τ): y_i = A_iᵀv + (α_i − β_i)e_z with the
+    /// bound rows' duals α = z_upper/τ, β = z_lower/τ.
     #[inline(always)]
     pub(crate) fn dual_parts<C: DualCone<D>>(
         &self,
         cones: &[C],
         bounds: &[Bounds],
         aty: &V<D>,
-        tau: f64,
-        p: &mut DualParts,
-    ) {
-        let it = F::splat(1.0 / tau);
+        inv_tau: F,
+    ) -> LaneDual {
+        let it = inv_tau;
         let mut y: V<D> = std::array::from_fn(|k| aty[k] * it);
+        let mut bound_term = F::zero();
         if self.any_row {
             let (up, lo) = (&self.rows[ROW_UPPER], &self.rows[ROW_LOWER]);
             let alpha = up.z * up.onf * it;
@@ -190,9 +219,11 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             y[NORMAL] += alpha - beta;
             // h_upper = max, h_lower = −min: −α·max + β·min.
             let term = -(alpha * up.h) - beta * lo.h;
-            p.bound_term += F::select(self.act, term, F::zero()).sum(W);
+            bound_term = F::select(self.act, term, F::zero());
         }
-        C::add_dual_parts(self, cones, bounds, &y, p);
+        let mut parts = C::lane_dual_parts(self, cones, bounds, &y);
+        parts.bound_term = bound_term;
+        parts
     }
 
     /// Lane `l`'s duals (α, β) of the bound rows f_z ≤ max and f_z ≥ min, divided by τ (zero
@@ -213,27 +244,30 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
 /// A contact model's dual cone in the terms of the paper's bound: distance to K*, the normal
 /// shift into K* and the norm, for a chunk's dual points y (lanes of the chunk's contacts).
 pub(crate) trait DualCone<const D: usize>: ContactModel<D> {
-    /// Adds the dual parts of points `y` of a chunk's contacts to `p`.
-    fn add_dual_parts<const NO: usize>(
+    /// The dual parts of points `y` of a chunk's contacts, lane by lane (zero in lanes
+    /// without a contact; `bound_term` is left zero).
+    fn lane_dual_parts<const NO: usize>(
         ch: &Chunk<D, NO>,
         cones: &[Self],
         bounds: &[Bounds],
         y: &V<D>,
-        p: &mut DualParts,
-    );
+    ) -> LaneDual;
+
+    /// Adds a chunk's lane parts (its first `n` lanes) to the sums `p`, in this model's
+    /// order of summation.
+    fn add_lane_parts(parts: &LaneDual, n: usize, p: &mut DualParts);
 }
 
 impl DualCone<3> for PointContact {
     /// The closed form of `PointContact::dual_distance` lane by lane: 0 inside K*, ‖y‖
     /// inside the polar cone, else (μ‖y_t‖ − y_z)/√(1 + μ²).
     #[inline(always)]
-    fn add_dual_parts<const NO: usize>(
+    fn lane_dual_parts<const NO: usize>(
         ch: &Chunk<3, NO>,
         _cones: &[Self],
         _bounds: &[Bounds],
         y: &V<3>,
-        p: &mut DualParts,
-    ) {
+    ) -> LaneDual {
         // The friction cone's scale of f_z is μ (cone coordinate 0, `SOC_ORDER`).
         let mu = ch.sc[0];
         let t2 = y[0] * y[0] + y[1] * y[1];
@@ -248,33 +282,62 @@ impl DualCone<3> for PointContact {
         let shift = (mt - z).max(F::zero());
         let act = ch.act;
         let keep = |x: F| F::select(act, x, F::zero());
-        p.sum_dist += keep(d).sum(W);
-        p.max_dist = p.max_dist.max(d.max_of(ch.n));
-        p.sum_dist2 += keep(d * d).sum(W);
-        p.sum_shift += keep(shift).sum(W);
-        p.sum_norm += keep(norm).sum(W);
+        LaneDual {
+            bound_term: F::zero(),
+            dist: keep(d),
+            dist2: keep(d * d),
+            shift: keep(shift),
+            norm: keep(norm),
+        }
+    }
+
+    /// Each sum over the chunk's lanes first (d ≥ 0, so the zeros of empty lanes leave the
+    /// maximum alone).
+    #[inline(always)]
+    fn add_lane_parts(parts: &LaneDual, _n: usize, p: &mut DualParts) {
+        p.sum_dist += parts.dist.sum(W);
+        p.max_dist = p.max_dist.max(parts.dist.max_of(W));
+        p.sum_dist2 += parts.dist2.sum(W);
+        p.sum_shift += parts.shift.sum(W);
+        p.sum_norm += parts.norm.sum(W);
     }
 }
 
 impl DualCone<4> for SoftContact {
     /// No closed form (`SoftContact::dual_distance`): contact by contact.
     #[inline(always)]
-    fn add_dual_parts<const NO: usize>(
+    fn lane_dual_parts<const NO: usize>(
         ch: &Chunk<4, NO>,
         cones: &[Self],
         _bounds: &[Bounds],
         y: &V<4>,
-        p: &mut DualParts,
-    ) {
-        for l in 0..ch.n {
+    ) -> LaneDual {
+        let mut parts = LaneDual::default();
+        for l in 0..W {
+            if !ch.act.lane(l) {
+                continue;
+            }
             let y = SVector::<f64, 4>::from_fn(|k, _| y[k].0[l]);
             let cone = &cones[l];
             let d = cone.dual_distance(&y);
+            parts.dist.0[l] = d;
+            parts.dist2.0[l] = d * d;
+            parts.shift.0[l] = cone.dual_normal_shift(&y);
+            parts.norm.0[l] = y.norm();
+        }
+        parts
+    }
+
+    /// Lane by lane into the running sums.
+    #[inline(always)]
+    fn add_lane_parts(parts: &LaneDual, n: usize, p: &mut DualParts) {
+        for l in 0..n {
+            let d = parts.dist.0[l];
             p.sum_dist += d;
             p.max_dist = p.max_dist.max(d);
-            p.sum_dist2 += d * d;
-            p.sum_shift += cone.dual_normal_shift(&y);
-            p.sum_norm += y.norm();
+            p.sum_dist2 += parts.dist2.0[l];
+            p.sum_shift += parts.shift.0[l];
+            p.sum_norm += parts.norm.0[l];
         }
     }
 }

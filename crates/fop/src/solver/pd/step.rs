@@ -77,9 +77,10 @@ impl<const N: usize> Soc<N> {
 }
 
 impl<const D: usize, const NO: usize> Chunk<D, NO> {
-    /// Every cone's scaling (see [`Soc`]); false if an iterate left its cone.
+    /// Every cone's scaling (see [`Soc`]); the lanes whose iterates are inside their cones
+    /// (lanes without a contact hold e, which is).
     #[inline(always)]
-    pub(crate) fn scale<K: Form>(&mut self) -> bool {
+    pub(crate) fn scale<K: Form>(&mut self) -> Mask {
         let mut ok = self.fric.scale();
         if K::OBJECTIVE_CONE {
             ok = ok.and(self.obj.scale());
@@ -92,7 +93,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
                 r.lambda = (r.s * r.z).sqrt();
             }
         }
-        ok.all(self.n)
+        ok
     }
 
     /// Every scaling the identity (for the initial point's least-squares solves).
@@ -122,8 +123,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
     /// The corrector's cone right-hand sides (σμ = `sm`, η = 1 − σ); returns its first-row
     /// parts −ηr_x.
     #[inline(always)]
-    pub(crate) fn set_corrector_rhs<K: Form>(&mut self, eta: f64, sm: f64) -> (V<D>, F) {
-        let (eta, sm) = (F::splat(eta), F::splat(sm));
+    pub(crate) fn set_corrector_rhs<K: Form>(&mut self, eta: F, sm: F) -> (V<D>, F) {
         self.fric.set_corrector_rhs(eta, sm);
         if K::OBJECTIVE_CONE {
             self.obj.set_corrector_rhs(eta, sm);
@@ -142,8 +142,8 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
 
     /// Adds dτ times the constant solve to the current one.
     #[inline(always)]
-    pub(crate) fn combine<K: Form>(&mut self, dtau: f64) {
-        let t = F::splat(dtau);
+    pub(crate) fn combine<K: Form>(&mut self, dtau: F) {
+        let t = dtau;
         axpy(&mut self.sol.dx, &self.sol1.dx, t, D);
         self.sol.du += self.sol1.du * t;
         axpy(&mut self.fric.dz, &self.fric.dz1, t, D);
@@ -158,9 +158,9 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
     }
 
     /// With the full step's dz known: every cone's ds and the longest step keeping every cone
-    /// inside (`affine`: keep the scaled steps for the corrector).
+    /// inside, lane by lane (`affine`: keep the scaled steps for the corrector).
     #[inline(always)]
-    pub(crate) fn step_length<K: Form>(&mut self, affine: bool) -> f64 {
+    pub(crate) fn step_length<K: Form>(&mut self, affine: bool) -> F {
         let mut alpha = self.fric.step_length(affine);
         if K::OBJECTIVE_CONE {
             alpha = alpha.min(self.obj.step_length(affine));
@@ -179,13 +179,13 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
                 alpha = alpha.min(F::select(r.on, a, F::splat(f64::INFINITY)));
             }
         }
-        alpha.min_of(self.n)
+        alpha
     }
 
     /// Moves the iterate by α along the step (lanes without a contact stay).
     #[inline(always)]
-    pub(crate) fn update<K: Form>(&mut self, alpha: f64) {
-        let a = F::select(self.act, F::splat(alpha), F::zero());
+    pub(crate) fn update<K: Form>(&mut self, alpha: F) {
+        let a = F::select(self.act, alpha, F::zero());
         axpy(&mut self.x, &self.sol.dx, a, D);
         self.xu += self.sol.du * a;
         self.fric.update(a);
@@ -200,8 +200,9 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
         }
     }
 
-    /// The largest −(smallest eigenvalue) of s (`primal`) or z over this chunk's cones.
-    pub(crate) fn violation<K: Form>(&self, primal: bool) -> f64 {
+    /// The largest −(smallest eigenvalue) of s (`primal`) or z over each lane's cones.
+    #[inline(always)]
+    pub(crate) fn violation<K: Form>(&self, primal: bool) -> F {
         let pick = |c: &Soc<D>| if primal { c.s } else { c.z };
         let mut v = -min_eig(&pick(&self.fric), D);
         if K::OBJECTIVE_CONE {
@@ -212,12 +213,13 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             let x = if primal { r.s } else { r.z };
             v = v.max(F::select(r.on, -x, F::splat(f64::NEG_INFINITY)));
         }
-        v.max_of(self.n)
+        v
     }
 
     /// Adds `shift`·e to every cone's s (`primal`) or z (lanes with a contact only).
-    pub(crate) fn shift<K: Form>(&mut self, primal: bool, shift: f64) {
-        let k = F::select(self.act, F::splat(shift), F::zero());
+    #[inline(always)]
+    pub(crate) fn shift<K: Form>(&mut self, primal: bool, shift: F) {
+        let k = F::select(self.act, shift, F::zero());
         let (f, o) = if primal {
             (&mut self.fric.s, &mut self.obj.s)
         } else {

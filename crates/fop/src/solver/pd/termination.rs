@@ -10,7 +10,7 @@
 use nalgebra::{SVector, Vector6};
 
 use crate::lane_soc::lane;
-use crate::lanes::W;
+use crate::lanes::{F, W};
 use crate::model::{Bounds, ContactModel, NORMAL};
 use crate::solution::Status;
 use crate::solver::certificate::{CERT_TOL, DualParts};
@@ -265,7 +265,8 @@ fn metric_step<const D: usize, const NO: usize>(
     dy: &Vector6<f64>,
     shared: bool,
 ) {
-    let dy: [f64; 6] = (*dy).into();
+    let dy: [F; 6] = std::array::from_fn(|r| F::splat(dy[r]));
+    let ds = F::splat(ds);
     for (k, ch) in chunks.iter().enumerate() {
         let d = ch.block.zero_rhs_step(ds, &dy, shared);
         for l in 0..ch.n {

@@ -20,7 +20,7 @@ use crate::solver::certificate::DualParts;
 use crate::solver::newton::{ReducedSums, RhsSums};
 use crate::solver::pd::form::Form;
 use crate::solver::pd::kkt::{CONSTANT, LaneReduced, LaneRhs, STEP};
-use crate::solver::pd::residuals::{DualCone, ResidualSums};
+use crate::solver::pd::residuals::{DualCone, LaneGlobals, ResidualSums};
 use crate::solver::pd::vars::{Chunk, Globals, ROW_OBJ};
 
 /// The problem data of one contact model, as the engine reads it.
@@ -120,27 +120,25 @@ pub(crate) fn prepare<K: Form, C: DualCone<D>, const D: usize, const NO: usize>(
     alpha: Option<f64>,
     acc: &mut PrepareSums,
 ) {
+    let lg = LaneGlobals::splat(g);
+    let inv_tau = F::splat(1.0 / g.tau);
     for (k, ch) in chunks.iter_mut().enumerate() {
         let first = k * W;
         if let Some(alpha) = alpha {
-            ch.update::<K>(alpha);
+            ch.update::<K>(F::splat(alpha));
         }
-        let aty = ch.residuals::<K>(g, &mut acc.res);
-        ch.dual_parts(
-            &c.cones[first..],
-            &c.bounds[first..],
-            &aty,
-            g.tau,
-            &mut acc.dual,
-        );
+        let aty = ch.residuals::<K>(&lg, &mut acc.res);
+        let parts = ch.dual_parts(&c.cones[first..], &c.bounds[first..], &aty, inv_tau);
+        acc.dual.bound_term += parts.bound_term.sum(W);
+        C::add_lane_parts(&parts, ch.n, &mut acc.dual);
         if !(acc.scaled && acc.factored) {
             continue;
         }
-        if !ch.scale::<K>() {
+        if !ch.scale::<K>().all(ch.n) {
             acc.scaled = false;
             continue;
         }
-        if !ch.factor::<K>(&mut acc.reduced) {
+        if ch.factor::<K>(&mut acc.reduced).any(ch.n) {
             acc.factored = false;
             continue;
         }
@@ -191,7 +189,8 @@ pub(crate) fn back<K: Form, const C: bool, const D: usize, const NO: usize>(
     dy: &Vector6<f64>,
     acc: &mut BackSums,
 ) {
-    let dy: [f64; 6] = (*dy).into();
+    let dy: [F; 6] = std::array::from_fn(|r| F::splat(dy[r]));
+    let dsigma = F::splat(dsigma);
     for ch in chunks.iter_mut() {
         ch.back::<K, C>(dsigma, &dy);
         add_back_sums::<K, C, D, NO>(ch, acc);
@@ -207,12 +206,13 @@ pub(crate) fn back_pair<K: Form, const D: usize, const NO: usize>(
     step: (f64, &Vector6<f64>),
     acc: &mut (BackSums, BackSums),
 ) {
-    let dy1: [f64; 6] = (*constant.1).into();
-    let dy2: [f64; 6] = (*step.1).into();
+    let dy1: [F; 6] = std::array::from_fn(|r| F::splat(constant.1[r]));
+    let dy2: [F; 6] = std::array::from_fn(|r| F::splat(step.1[r]));
+    let (ds1, ds2) = (F::splat(constant.0), F::splat(step.0));
     for ch in chunks.iter_mut() {
-        ch.back::<K, CONSTANT>(constant.0, &dy1);
+        ch.back::<K, CONSTANT>(ds1, &dy1);
         add_back_sums::<K, CONSTANT, D, NO>(ch, &mut acc.0);
-        ch.back::<K, STEP>(step.0, &dy2);
+        ch.back::<K, STEP>(ds2, &dy2);
         add_back_sums::<K, STEP, D, NO>(ch, &mut acc.1);
     }
 }
@@ -289,9 +289,10 @@ pub(crate) fn step<K: Form, const D: usize, const NO: usize>(
     affine: bool,
 ) -> f64 {
     let mut alpha = f64::INFINITY;
+    let dtau = F::splat(dtau);
     for ch in chunks.iter_mut() {
         ch.combine::<K>(dtau);
-        alpha = alpha.min(ch.step_length::<K>(affine));
+        alpha = alpha.min(ch.step_length::<K>(affine).min_of(ch.n));
     }
     alpha
 }
@@ -305,6 +306,7 @@ pub(crate) fn correct<K: Form, const D: usize, const NO: usize>(
     sm: f64,
     sums: &mut LaneRhs,
 ) {
+    let (eta, sm) = (F::splat(eta), F::splat(sm));
     for ch in chunks.iter_mut() {
         let (q1, q1u) = ch.set_corrector_rhs::<K>(eta, sm);
         ch.forward::<K, STEP>(&q1, q1u, sums);
@@ -319,6 +321,6 @@ pub(crate) fn update<K: Form, const D: usize, const NO: usize>(
     alpha: f64,
 ) {
     for ch in chunks.iter_mut() {
-        ch.update::<K>(alpha);
+        ch.update::<K>(F::splat(alpha));
     }
 }
