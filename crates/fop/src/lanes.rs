@@ -105,6 +105,12 @@ impl F {
         Mask(std::array::from_fn(|l| bits(self.0[l] <= b.0[l])))
     }
 
+    /// Lanes that are NaN.
+    #[inline(always)]
+    pub fn is_nan(self) -> Mask {
+        Mask(std::array::from_fn(|l| bits(self.0[l].is_nan())))
+    }
+
     /// Lanes that are neither infinite nor NaN.
     #[inline(always)]
     pub fn is_finite(self) -> Mask {

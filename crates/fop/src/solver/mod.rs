@@ -19,14 +19,14 @@
 //! [`Solver::set_targets`] allocate nothing.
 
 mod barrier;
-mod certificate;
+pub(crate) mod certificate;
 mod dense_kkt;
-mod group;
+pub(crate) mod group;
 mod line_search;
-mod newton;
-mod objective;
-mod pd;
-mod pd_run;
+pub(crate) mod newton;
+pub(crate) mod objective;
+pub(crate) mod pd;
+pub(crate) mod pd_run;
 mod subproblem;
 
 pub use dense_kkt::NewtonSystem;
@@ -684,7 +684,8 @@ impl Solver {
     }
 }
 
-fn soft_cone(mu: f64, gamma: f64) -> SoftContact {
+/// The soft-contact cone of friction μ and torsion γ: σ = (μ/γ)².
+pub(crate) fn soft_cone(mu: f64, gamma: f64) -> SoftContact {
     SoftContact {
         mu,
         sigma: (mu / gamma) * (mu / gamma),

@@ -548,7 +548,7 @@ pub(crate) struct ReducedFactor {
 
 /// A Cholesky factor whose pivots span more than this ratio has lost the small ones to
 /// roundoff (the formed matrix has condition number beyond 1e16).
-const PIVOT_RATIO_MIN: f64 = 1e-6;
+pub(crate) const PIVOT_RATIO_MIN: f64 = 1e-6;
 
 impl ReducedFactor {
     /// The shared scalar's Schur complement s11 from the block sums and `shared_own`, the
@@ -647,6 +647,17 @@ impl ReducedFactor {
             s11,
             s21: sums.s21,
         })
+    }
+
+    /// The factor's parts for a lane of the problem-per-lane engine: L by rows, 1 / L's
+    /// diagonal, s11 and s21.
+    pub fn parts(&self) -> (&[[f64; 6]; 6], &[f64; 6], f64, &Vector6<f64>) {
+        (
+            &self.factor.rows,
+            &self.factor.inv_diag,
+            self.s11,
+            &self.s21,
+        )
     }
 
     /// Solves (L Lᵀ) x = b.

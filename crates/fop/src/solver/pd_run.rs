@@ -11,7 +11,7 @@ use crate::solver::{NewtonSystem, Solver};
 
 /// A primal–dual run that fails with a bound proving forces at least this many internal
 /// force units (the wrench's norm) starts again with the bound's force as the unit.
-const RESTART_FORCE_RATIO: f64 = 10.0;
+pub(crate) const RESTART_FORCE_RATIO: f64 = 10.0;
 
 /// The engine's view of the solver's problem (a macro: it borrows fields of the solver, not
 /// the whole solver, so that the engine can be borrowed beside it).

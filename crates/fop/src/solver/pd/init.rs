@@ -94,7 +94,7 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
 
 /// Factors every block with W = I; false if one is singular.
 #[inline(always)]
-fn identity_factor<K: Form, const D: usize, const NO: usize>(
+pub(crate) fn identity_factor<K: Form, const D: usize, const NO: usize>(
     chunks: &mut [Chunk<D, NO>],
     sums: &mut LaneReduced,
 ) -> bool {
@@ -110,7 +110,7 @@ fn identity_factor<K: Form, const D: usize, const NO: usize>(
 /// Sets a chunk's cone right-hand sides for the primal (p = −h) or dual (p = 0)
 /// least-squares solve and solves forward.
 #[inline(always)]
-fn init_forward<K: Form, const D: usize, const NO: usize>(
+pub(crate) fn init_forward<K: Form, const D: usize, const NO: usize>(
     ch: &mut Chunk<D, NO>,
     primal: bool,
     rhs: &mut LaneRhs,

@@ -38,27 +38,38 @@ pub(crate) use engine::{Engine, Problem};
 pub(crate) use termination::{Outcome, Rules};
 pub(crate) use walks::Contacts;
 
+// The parts the problem-per-lane engine (`crate::batch::engine`) shares with this one: its
+// chunks hold one contact of four problems, and every kernel works lane by lane.
+pub(crate) use form::Form;
+pub(crate) use init::init_forward;
+pub(crate) use kkt::{CONSTANT, LaneReduced, LaneRhs, STEP};
+pub(crate) use refine::{REFINE_ROUNDS, REFINE_TOL, RefineSums};
+pub(crate) use residuals::{DualCone, LaneDual, LaneGlobals, ResidualSums};
+pub(crate) use termination::{
+    CERTIFY_GAP, CERTIFY_MARGIN, CERTIFY_RESIDUAL, CERTIFY_ROUNDS, PRACTICAL_LIMIT,
+    STOPPED_PRACTICAL_LIMIT,
+};
+pub(crate) use vars::{Chunk, ROW_LOWER, ROW_OBJ, ROW_UPPER};
+pub(crate) use walks::{BackSums, add_back_sums, forward_constant};
+
 use nalgebra::Vector6;
 
-use crate::lanes::{F, W};
+use crate::lanes::{F, Mask, W};
 use crate::problem::Objective;
 use crate::soc::max_step_lp;
 use crate::solution::Status;
 use crate::solver::newton::ReducedFactor;
 use crate::solver::objective::{MaxForce, MaxNormal, SumForce, SumSquares};
 use engine::{each_group, trace};
-use form::Form;
-use kkt::LaneRhs;
-use refine::{REFINE_ROUNDS, REFINE_TOL, RefineSums};
 use residuals::Residuals;
-use walks::{BackSums, PrepareSums};
+use walks::PrepareSums;
 
 /// Fraction of the longest step to the cone boundaries an iteration takes.
-const STEP_FRACTION: f64 = 0.99;
+pub(crate) const STEP_FRACTION: f64 = 0.99;
 /// A step shorter than this makes no progress: the iteration has stalled.
-const STEP_MIN: f64 = 1e-10;
+pub(crate) const STEP_MIN: f64 = 1e-10;
 /// Solves are refined once μ has fallen below this fraction of its initial value.
-const REFINE_FROM_MU: f64 = 1e-6;
+pub(crate) const REFINE_FROM_MU: f64 = 1e-6;
 
 /// The engine for each objective: max_force and sum_force (a magnitude cone of dimension
 /// D + 1), sum_squares (a rotated cone, D + 2) and max_normal (no objective cone).
@@ -337,7 +348,13 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
                     || {
                         each_group!(self, pb, |v, _c| {
                             for ch in v.iter_mut() {
-                                ch.refine_residual::<K, CONSTANT>(dsl, &dyl, first, &mut r);
+                                ch.refine_residual::<K, CONSTANT>(
+                                    dsl,
+                                    &dyl,
+                                    first,
+                                    Mask::all_set(),
+                                    &mut r,
+                                );
                             }
                         })
                     },

@@ -9,7 +9,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::lane_soc::{V, axpy, dot, zeros};
-use crate::lanes::F;
+use crate::lanes::{F, Mask};
 use crate::solver::pd::form::Form;
 use crate::solver::pd::maps::{a_times, a_tr_times, fric_map, row_map};
 use crate::solver::pd::vars::Chunk;
@@ -45,17 +45,21 @@ impl Default for RefineSums {
 
 impl<const D: usize, const NO: usize> Chunk<D, NO> {
     /// Adds the solve's steps to the accumulated ones (`first`: starts them) and replaces its
-    /// right-hand sides q1, p by the residual of the full system at the current steps.
+    /// right-hand sides q1, p by the residual of the full system at the current steps, in
+    /// the lanes of `live` (elsewhere by zero, so that the next correction is zero there and
+    /// the accumulated steps stay as they are).
     #[inline(always)]
     pub(crate) fn refine_residual<K: Form, const C: bool>(
         &mut self,
         dsigma: F,
         dy: &[F; 6],
         first: bool,
+        live: Mask,
         acc: &mut RefineSums,
     ) {
         let act = self.act;
         let mask = |x: F| F::select(act, x, F::zero());
+        let keep = |x: F| F::select(live, x, F::zero());
         let constant = C;
         let sol = *self.solve_ref::<C>();
         let (dzf, dzo) = if constant {
@@ -87,24 +91,24 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             acc.rhs2 += mask(r2);
         }
         let aty = a_tr_times(&self.a, dy);
-        let e1: V<D> = std::array::from_fn(|k| sol.q1[k] - (aty[k] - mtdz_f[k]));
+        let e1: V<D> = std::array::from_fn(|k| keep(sol.q1[k] - (aty[k] - mtdz_f[k])));
         let mut e = dot(&e1, &e1, D);
         let mut e1u = F::zero();
         if K::EPIGRAPH_SHARED {
             acc.mtdz_sigma += mask(mtdz_s);
         } else {
-            e1u = sol.q1u + mtdz_s;
+            e1u = keep(sol.q1u + mtdz_s);
             e += e1u * e1u;
         }
         let dx = sol.dx;
         let mf = fric_map(&self.sc, &dx);
         let w2f = self.fric.nt.apply2(&dzf, D);
-        let ef: V<D> = std::array::from_fn(|k| pf[k] - (mf[k] + w2f[k]));
+        let ef: V<D> = std::array::from_fn(|k| keep(pf[k] - (mf[k] + w2f[k])));
         e += dot(&ef, &ef, D);
         let eo = if K::OBJECTIVE_CONE {
             let mo = K::objective_map::<D, NO>(&dx, dscalar);
             let w2o = self.obj.nt.apply2(&dzo, NO);
-            let eo: V<NO> = std::array::from_fn(|k| po[k] - (mo[k] + w2o[k]));
+            let eo: V<NO> = std::array::from_fn(|k| keep(po[k] - (mo[k] + w2o[k])));
             e += dot(&eo, &eo, NO);
             eo
         } else {
@@ -123,7 +127,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             }
             let dz = if constant { row.dz1 } else { row.dz };
             let p = if constant { row.p1 } else { row.p };
-            let er = (p - (row_map(k, &dx, dscalar) + row.w * row.w * dz)) * row.onf;
+            let er = keep((p - (row_map(k, &dx, dscalar) + row.w * row.w * dz)) * row.onf);
             e += er * er;
             if constant {
                 row.p1 = er;
@@ -133,7 +137,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             if first {
                 self.acc.dz_rows[k] = dz;
             } else {
-                self.acc.dz_rows[k] += dz;
+                self.acc.dz_rows[k] += F::select(live, dz, F::zero());
             }
         }
         acc.e2 += mask(e);
@@ -147,10 +151,13 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             self.acc.dz_fric = dzf;
             self.acc.dz_obj = dzo;
         } else {
-            axpy(&mut self.acc.dx, &sol.dx, one, D);
-            self.acc.du += sol.du;
-            axpy(&mut self.acc.dz_fric, &dzf, one, D);
-            axpy(&mut self.acc.dz_obj, &dzo, one, NO);
+            // Only the lanes still refining take the correction (the others' is zero, or
+            // was solved from a residual they no longer use).
+            let add = F::select(live, one, F::zero());
+            axpy(&mut self.acc.dx, &sol.dx, add, D);
+            self.acc.du += sol.du * add;
+            axpy(&mut self.acc.dz_fric, &dzf, add, D);
+            axpy(&mut self.acc.dz_obj, &dzo, add, NO);
         }
     }
 

@@ -70,9 +70,11 @@ impl<const N: usize> Soc<N> {
     }
 
     #[inline(always)]
-    fn update(&mut self, alpha: F) {
-        axpy(&mut self.s, &self.ds, alpha, N);
-        axpy(&mut self.z, &self.dz, alpha, N);
+    fn update(&mut self, alpha: F, moving: Mask) {
+        for k in 0..N {
+            self.s[k] = F::select(moving, self.s[k] + self.ds[k] * alpha, self.s[k]);
+            self.z[k] = F::select(moving, self.z[k] + self.dz[k] * alpha, self.z[k]);
+        }
     }
 }
 
@@ -182,20 +184,25 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
         alpha
     }
 
-    /// Moves the iterate by α along the step (lanes without a contact stay).
+    /// Moves the iterate by α along the step. Lanes without a contact, or with α = 0, stay
+    /// exactly as they are (their steps may be stale: a lane that has just taken a new
+    /// problem in the problem-per-lane engine).
     #[inline(always)]
     pub(crate) fn update<K: Form>(&mut self, alpha: F) {
-        let a = F::select(self.act, alpha, F::zero());
-        axpy(&mut self.x, &self.sol.dx, a, D);
-        self.xu += self.sol.du * a;
-        self.fric.update(a);
+        let moving = self.act.and(alpha.gt(F::zero()));
+        let a = alpha;
+        for k in 0..D {
+            self.x[k] = F::select(moving, self.x[k] + self.sol.dx[k] * a, self.x[k]);
+        }
+        self.xu = F::select(moving, self.xu + self.sol.du * a, self.xu);
+        self.fric.update(a, moving);
         if K::OBJECTIVE_CONE {
-            self.obj.update(a);
+            self.obj.update(a, moving);
         }
         if self.any_row {
             for r in self.rows.iter_mut().filter(|r| r.any) {
-                r.s += r.ds * a;
-                r.z += r.dz * a;
+                r.s = F::select(moving, r.s + r.ds * a, r.s);
+                r.z = F::select(moving, r.z + r.dz * a, r.z);
             }
         }
     }

@@ -23,15 +23,15 @@ use crate::solver::pd::vars::Chunk;
 use crate::solver::pd::walks::Contacts;
 
 /// Corrections onto equilibrium and into the cones tried for a certified primal point.
-const CERTIFY_ROUNDS: usize = 4;
+pub(crate) const CERTIFY_ROUNDS: usize = 4;
 /// Relative margin by which a certified point's normal forces sit inside their cones.
-const CERTIFY_MARGIN: f64 = 4.0 * f64::EPSILON;
+pub(crate) const CERTIFY_MARGIN: f64 = 4.0 * f64::EPSILON;
 /// Equilibrium residual (relative to the wrench and the forces, internal units) a certified
 /// point may have: far below any tolerance's effect on the value, far above roundoff.
-const CERTIFY_RESIDUAL: f64 = 1e-12;
+pub(crate) const CERTIFY_RESIDUAL: f64 = 1e-12;
 /// A primal point is built only when the method's own gap is within this many target gaps
 /// (or an early-exit target could be met): before that it cannot certify the tolerance.
-const CERTIFY_GAP: f64 = 4.0;
+pub(crate) const CERTIFY_GAP: f64 = 4.0;
 /// Holding forces this many times the wrench (internal units: the wrench has norm one) are
 /// infeasible for all practical purposes: a solve that proves every holding force at least
 /// this large reports `PracticallyInfeasible` rather than an optimum.

@@ -232,7 +232,7 @@ pub(crate) fn back_sums<K: Form, const C: bool, const D: usize, const NO: usize>
 /// Adds a chunk's part of the sums dτ needs: cᵀdx's local part, hᵀdz and, for the
 /// constant solve, ‖W dz‖².
 #[inline(always)]
-fn add_back_sums<K: Form, const C: bool, const D: usize, const NO: usize>(
+pub(crate) fn add_back_sums<K: Form, const C: bool, const D: usize, const NO: usize>(
     ch: &Chunk<D, NO>,
     acc: &mut BackSums,
 ) {
