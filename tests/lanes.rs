@@ -6,7 +6,7 @@
 //! in any lane, gives the same bits.
 
 use fop::batch::BatchSolver;
-use fop::{Problem, Settings, Solution, SetupError, Status};
+use fop::{Problem, Settings, SetupError, Solution, Status};
 use fop_workspace::check::{check_certificate, check_forces, dual_bound, verify_solution};
 use fop_workspace::{corpus, stress};
 
@@ -22,7 +22,11 @@ const CORPORA: [&str; 6] = [
     "wrench-box.jsonl",
 ];
 
-fn solve_all(problems: &[Problem], settings: Settings, lanes: bool) -> Vec<Result<Solution, SetupError>> {
+fn solve_all(
+    problems: &[Problem],
+    settings: Settings,
+    lanes: bool,
+) -> Vec<Result<Solution, SetupError>> {
     BatchSolver::new(settings, Some(1))
         .expect("valid settings")
         .lanes(lanes)
@@ -44,7 +48,11 @@ fn corpus_failures(file: &str, rel_tol: f64) -> Vec<String> {
             (Ok(a), Ok(b)) => (a, b),
             (Err(e), Err(f)) if e == f => continue,
             (a, b) => {
-                failures.push(format!("{name}: lanes {:?}, single {:?}", a.as_ref().map(|s| s.status), b.as_ref().map(|s| s.status)));
+                failures.push(format!(
+                    "{name}: lanes {:?}, single {:?}",
+                    a.as_ref().map(|s| s.status),
+                    b.as_ref().map(|s| s.status)
+                ));
                 continue;
             }
         };
@@ -79,7 +87,9 @@ fn corpus_failures(file: &str, rel_tol: f64) -> Vec<String> {
                 }
             }
             (Some("infeasible"), Status::Infeasible) => {
-                let cert = a.certificate().expect("an infeasible answer has a certificate");
+                let cert = a
+                    .certificate()
+                    .expect("an infeasible answer has a certificate");
                 if let Err(e) = check_certificate(p, cert, 1e-9) {
                     failures.push(format!("{name}: {e}"));
                 }
@@ -104,7 +114,12 @@ fn every_corpus_line_through_the_lanes_agrees_with_the_one_problem_path() {
             }
         }
     }
-    assert!(failures.is_empty(), "{} failures:\n{}", failures.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} failures:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
 }
 
 /// Bits of everything an answer reports.
@@ -123,18 +138,34 @@ fn an_answer_does_not_depend_on_the_problems_beside_it() {
     let together = solve_all(&problems, settings, true);
     // Each problem alone, and the batch shifted by one (every problem in another lane, beside
     // other problems), and on several threads.
-    let shifted: Vec<Problem> = problems[1..].iter().chain(&problems[..1]).cloned().collect();
+    let shifted: Vec<Problem> = problems[1..]
+        .iter()
+        .chain(&problems[..1])
+        .cloned()
+        .collect();
     let shifted = solve_all(&shifted, settings, true);
-    let threaded = BatchSolver::new(settings, Some(3)).unwrap().solve(&problems);
+    let threaded = BatchSolver::new(settings, Some(3))
+        .unwrap()
+        .solve(&problems);
     for (i, p) in problems.iter().enumerate().step_by(7) {
         let alone = solve_all(std::slice::from_ref(p), settings, true);
         let a = together[i].as_ref().unwrap();
-        assert_eq!(bits(a), bits(alone[0].as_ref().unwrap()), "problem {i} alone");
+        assert_eq!(
+            bits(a),
+            bits(alone[0].as_ref().unwrap()),
+            "problem {i} alone"
+        );
     }
     for (i, a) in together.iter().enumerate() {
         let a = a.as_ref().unwrap();
-        let b = shifted[(i + problems.len() - 1) % problems.len()].as_ref().unwrap();
+        let b = shifted[(i + problems.len() - 1) % problems.len()]
+            .as_ref()
+            .unwrap();
         assert_eq!(bits(a), bits(b), "problem {i} shifted");
-        assert_eq!(bits(a), bits(threaded[i].as_ref().unwrap()), "problem {i} threaded");
+        assert_eq!(
+            bits(a),
+            bits(threaded[i].as_ref().unwrap()),
+            "problem {i} threaded"
+        );
     }
 }

@@ -46,6 +46,7 @@ use crate::settings::{Method, Settings};
 use crate::solution::Solution;
 use crate::solver::Solver;
 use crate::solver::objective::{MaxForce, MaxNormal, SumForce, SumSquares};
+use crate::solver::pd::Chunk;
 use engine::{LaneEngine, Loaded};
 
 /// Problems a worker takes at a time: large enough that handing out work costs nothing
@@ -282,14 +283,14 @@ impl Shape {
 /// A lane engine of each shape's type: the contact model and the objective fix the
 /// dimensions of its cones.
 enum Lanes {
-    PointMax(LaneEngine<MaxForce, PointContact, 3, 4>),
-    PointSum(LaneEngine<SumForce, PointContact, 3, 4>),
-    PointSquares(LaneEngine<SumSquares, PointContact, 3, 5>),
-    PointNormal(LaneEngine<MaxNormal, PointContact, 3, 1>),
-    SoftMax(LaneEngine<MaxForce, SoftContact, 4, 5>),
-    SoftSum(LaneEngine<SumForce, SoftContact, 4, 5>),
-    SoftSquares(LaneEngine<SumSquares, SoftContact, 4, 6>),
-    SoftNormal(LaneEngine<MaxNormal, SoftContact, 4, 1>),
+    PointMax(LaneEngine<MaxForce, PointContact, Chunk<3, 4>, 3>),
+    PointSum(LaneEngine<SumForce, PointContact, Chunk<3, 4>, 3>),
+    PointSquares(LaneEngine<SumSquares, PointContact, Chunk<3, 5>, 3>),
+    PointNormal(LaneEngine<MaxNormal, PointContact, Chunk<3, 1>, 3>),
+    SoftMax(LaneEngine<MaxForce, SoftContact, Chunk<4, 5>, 4>),
+    SoftSum(LaneEngine<SumForce, SoftContact, Chunk<4, 5>, 4>),
+    SoftSquares(LaneEngine<SumSquares, SoftContact, Chunk<4, 6>, 4>),
+    SoftNormal(LaneEngine<MaxNormal, SoftContact, Chunk<4, 1>, 4>),
 }
 
 /// Runs `$body` with `$e` the engine of whichever type `$lanes` holds.

@@ -12,20 +12,20 @@
 use nalgebra::{Vector3, Vector6};
 
 use crate::lanes::{F, Mask, W};
-use crate::model::{NORMAL, SOC_ORDER};
+use crate::model::NORMAL;
 use crate::solution::{Solution, Status, Steps};
 use crate::solver::certificate::{CERT_TOL, DualParts};
 use crate::solver::group::Values;
-use crate::solver::objective::Mode;
 use crate::solver::pd::{
     CERTIFY_GAP, CERTIFY_MARGIN, CERTIFY_RESIDUAL, CERTIFY_ROUNDS, Form, PRACTICAL_LIMIT,
-    ROW_LOWER, ROW_UPPER, STOPPED_PRACTICAL_LIMIT,
+    STOPPED_PRACTICAL_LIMIT,
 };
 use crate::solver::pd_run::RESTART_FORCE_RATIO;
 
+use super::kernel::LaneDualSums;
 use super::reduced::lanes;
-use super::step::{LaneDualSums, LaneResiduals};
-use super::{LaneCone, LaneEngine};
+use super::step::LaneResiduals;
+use super::{LaneCone, LaneEngine, LaneKernel};
 
 /// How a lane's run ended (internal units and rows; `solver/pd/termination.rs`'s `Outcome`).
 #[derive(Clone, Copy, Debug)]
@@ -56,7 +56,7 @@ enum Then {
     Stopped(Status),
 }
 
-impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, D, NO> {
+impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngine<K, C, Ch, D> {
     /// A stop of lane `l` with its current best bound and no answer.
     pub(super) fn outcome(&self, l: usize, status: Status) -> Stop {
         let lane = &self.lanes[l];
@@ -126,7 +126,7 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
                 let rules = &lane.rules;
                 let target = CERTIFY_GAP * rules.target_gap(lane.best_bound);
                 let (pobj, gap) = (res.pobj.0[l], res.gap.0[l]);
-                worth = (pobj - lane.best_bound <= target && (gap <= target || kappa >= tau))
+                worth = (pobj - lane.best_bound <= target && (gap <= target || kappa > tau))
                     || lane.best_bound >= limit
                     || rules.upper_target.is_some_and(|u| pobj < u)
                     || rules.lower_target.is_some_and(|lo| lane.best_bound > lo);
@@ -270,9 +270,8 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
         sol.cert.v = [0.0; 6];
         sol.cert.upper_multipliers.fill(0.0);
         sol.cert.lower_multipliers.fill(0.0);
-        let user_dual = |v: &Vector6<f64>| -> [f64; 6] {
-            (pre_t * v * lane.scale.powi(deg - 1)).into()
-        };
+        let user_dual =
+            |v: &Vector6<f64>| -> [f64; 6] { (pre_t * v * lane.scale.powi(deg - 1)).into() };
         match out.status {
             Status::Infeasible | Status::PracticallyInfeasible => {
                 let vu = pre_t * out.dual;
@@ -280,17 +279,10 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
                 let k = if norm > 0.0 { 1.0 / norm } else { 1.0 };
                 sol.cert.v = (vu * k).into();
                 if let Some(tau) = out.cert_tau {
-                    for i in 0..self.m {
-                        let rows = &self.chunks[i].rows;
-                        let z = |r: usize| {
-                            if rows[r].on.lane(l) {
-                                rows[r].z.0[l] / tau
-                            } else {
-                                0.0
-                            }
-                        };
-                        sol.cert.upper_multipliers[i] = z(ROW_UPPER) * k;
-                        sol.cert.lower_multipliers[i] = z(ROW_LOWER) * k;
+                    for (i, ch) in self.chunks.iter().enumerate() {
+                        let (alpha, beta) = ch.bound_duals(l, tau);
+                        sol.cert.upper_multipliers[i] = alpha * k;
+                        sol.cert.lower_multipliers[i] = beta * k;
                     }
                 }
                 sol.dual = sol.cert.v;
@@ -345,11 +337,21 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
     /// Nesterov–Todd metric (or, once that stops helping, the least-norm one), then into the
     /// bounds and cones. The lanes whose point holds the object, and its objective value.
     pub(super) fn primal_point(&mut self, want: Mask) -> (Mask, F) {
+        let isa = self.isa;
+        isa.run_fn(
+            #[inline(always)]
+            || self.primal_point_lanes(want),
+        )
+    }
+
+    /// [`LaneEngine::primal_point`]'s body, compiled for the kernels' instruction set.
+    #[inline(always)]
+    fn primal_point_lanes(&mut self, want: Mask) -> (Mask, F) {
         let k = 1.0 / self.g.tau;
         for (ch, f) in self.chunks.iter().zip(self.forces.iter_mut()) {
-            for q in 0..D {
-                let j = SOC_ORDER[q];
-                f[j] = F::select(want, ch.fric.s[q] * k / ch.sc[q], f[j]);
+            let s = ch.slack_forces(k);
+            for j in 0..D {
+                f[j] = F::select(want, s[j], f[j]);
             }
         }
         let mut metric = want;
@@ -377,7 +379,13 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
                 small.set(l, norm <= CERTIFY_RESIDUAL * (1.0 + K::force_scale(val)));
             }
             if super::tracing() {
-                eprintln!("   point: active {} rn {:.3e} value {:.9e} small {}", active.lane(0), rn.0[0], now.0[0], small.lane(0));
+                eprintln!(
+                    "   point: active {} rn {:.3e} value {:.9e} small {}",
+                    active.lane(0),
+                    rn.0[0],
+                    now.0[0],
+                    small.lane(0)
+                );
             }
             let newly = active.and(small);
             holds = holds.or(newly);
@@ -403,16 +411,17 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
             });
             for (ch, f) in self.chunks.iter().zip(self.forces.iter_mut()) {
                 if by_metric.any(W) {
-                    let d = ch.block.zero_rhs_step(ds, &dy, shared);
+                    let d = ch.metric_step(ds, &dy);
                     for j in 0..D {
                         f[j] += F::select(by_metric, d[j], F::zero());
                     }
                 }
                 if least.any(W) {
+                    let a = ch.a();
                     for j in 0..D {
-                        let mut t = ch.a[0][j] * lr[0];
+                        let mut t = a[0][j] * lr[0];
                         for q in 1..6 {
-                            t += ch.a[q][j] * lr[q];
+                            t += a[q][j] * lr[q];
                         }
                         f[j] -= F::select(least, t, F::zero());
                     }
@@ -425,6 +434,7 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
     /// Moves the forces of the lanes in `active` the least way into their bounds and cones
     /// (`solver/pd/termination.rs`'s `clamp_into_cones`); returns every lane's equilibrium
     /// residual Σ A_i f_i + w and the objective values (max ‖f‖, Σ ‖f‖, Σ ‖f‖², max f_z).
+    #[inline(always)]
     fn clamp_and_residual(&mut self, active: Mask) -> ([F; 6], [F; 4]) {
         let mut r = self.w;
         let mut max_norm = F::zero();
@@ -433,20 +443,20 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
         let mut max_fz = F::splat(f64::NEG_INFINITY);
         let up_margin = 1.0 + CERTIFY_MARGIN;
         for (ch, f) in self.chunks.iter().zip(self.forces.iter_mut()) {
-            let mu = ch.sc[0];
+            let cl = ch.clamp();
+            let mu = cl.mu;
             let tangential = |f: &[F; D]| {
                 let mut t = f[0] * f[0] + f[1] * f[1];
                 if D == 4 {
-                    let st = ch.sc[3] * f[3];
+                    let st = cl.torsion * f[3];
                     t += st * st;
                 }
                 t.sqrt()
             };
             let tan = tangential(f);
             let mut fz = f[NORMAL].max(tan / mu * up_margin);
-            let (up, lo) = (&ch.rows[ROW_UPPER], &ch.rows[ROW_LOWER]);
-            fz = F::select(lo.on, fz.max(-lo.h), fz);
-            fz = F::select(up.on, fz.min(up.h), fz);
+            fz = F::select(cl.lower.0, fz.max(cl.lower.1), fz);
+            fz = F::select(cl.upper.0, fz.min(cl.upper.1), fz);
             let mut g = *f;
             g[NORMAL] = fz;
             let room = mu * fz / up_margin;
@@ -469,10 +479,11 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
             sum_norm += n;
             sum_sq += n2;
             max_fz = max_fz.max(f[NORMAL]);
+            let a = ch.a();
             for q in 0..6 {
-                let mut s = ch.a[q][0] * f[0];
+                let mut s = a[q][0] * f[0];
                 for j in 1..D {
-                    s += ch.a[q][j] * f[j];
+                    s += a[q][j] * f[j];
                 }
                 r[q] += s;
             }

@@ -10,12 +10,11 @@
 use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3, Vector6};
 
 use crate::frame::{Frame, centred_contact_matrix, contact_rotation, skew};
-use crate::model::{Bounds, SOC_ORDER};
+use crate::model::Bounds;
 use crate::problem::{Contact, Problem, SetupError, validate_contact, validate_wrench};
-use crate::solver::objective::Mode;
-use crate::solver::pd::{Form, ROW_LOWER, ROW_OBJ, ROW_UPPER, Rules};
+use crate::solver::pd::{Form, Rules};
 
-use super::{Lane, LaneCone, LaneEngine};
+use super::{Lane, LaneCone, LaneEngine, LaneKernel};
 
 /// A grasp whose contact Gram matrix AAᵀ (internal rows) has a Cholesky pivot (with
 /// symmetric pivoting) below this fraction of its largest diagonal entry is left to the
@@ -34,7 +33,7 @@ pub(crate) enum Loaded {
     Elsewhere,
 }
 
-impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, D, NO> {
+impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngine<K, C, Ch, D> {
     /// Loads `problem` (M contacts of this engine's model and objective; `cone(i, c)` gives
     /// contact c's cone) into the empty lane `l` as the caller's problem `index`. Bad input
     /// is the error `Solver::load` gives; nothing is loaded then.
@@ -72,23 +71,23 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
                 length,
             );
             gram += a * a.transpose();
-            let ch = &mut self.chunks[i];
-            for r in 0..6 {
-                for j in 0..D {
-                    ch.a[r][j].0[l] = a[(r, j)];
-                }
-            }
             let cone = cone(c);
-            let scale = cone.soc_scale();
-            for q in 0..D {
-                ch.sc[q].0[l] = scale[SOC_ORDER[q]];
-            }
+            self.chunks[i].set_contact(
+                l,
+                &a,
+                &cone,
+                c.max_normal.is_some(),
+                c.min_normal.is_some(),
+            );
             self.cones[i][l] = cone;
             if let Some(min) = c.min_normal {
                 bound_scale = bound_scale.max(min);
             }
         }
         let Some(gram_inv) = full_rank_inverse(&gram) else {
+            if super::tracing() {
+                eprintln!("elsewhere: rank");
+            }
             return Ok(Loaded::Elsewhere);
         };
         let pre = row_transform(&centroid, length);
@@ -97,6 +96,9 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
         if w_rows.norm() == 0.0 && !min_bounds {
             // Nothing to resist: the one-problem path answers zero forces with zero dual.
             return Ok(Loaded::Elsewhere);
+        }
+        if super::tracing() {
+            eprintln!("lane: m {m}");
         }
         let mut s = w_rows.norm().max(bound_scale);
         if !(s > 0.0 && s.is_finite()) {
@@ -112,11 +114,6 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
                 max: c.max_normal.unwrap_or(f64::INFINITY),
                 min: c.min_normal.unwrap_or(f64::NEG_INFINITY),
             };
-            let rows = &mut self.chunks[i].rows;
-            rows[ROW_OBJ].on.set(l, K::OBJECTIVE_ROW);
-            rows[ROW_OBJ].h.0[l] = 0.0;
-            rows[ROW_UPPER].on.set(l, c.max_normal.is_some());
-            rows[ROW_LOWER].on.set(l, c.min_normal.is_some());
         }
         self.lanes[l] = Lane {
             index: Some(index),
@@ -126,11 +123,7 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
         };
         self.set_scale(l, s);
         for ch in self.chunks.iter_mut() {
-            for row in ch.rows.iter_mut() {
-                row.onf = row.on.ones();
-                row.any = row.on.any(crate::lanes::W);
-            }
-            ch.any_row = ch.rows.iter().any(|r| r.any);
+            ch.refresh();
         }
         Ok(Loaded::Lane)
     }
@@ -148,9 +141,7 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
             let user = self.bounds_user[i][l];
             let (max, min) = (user.max / s, user.min / s);
             self.bounds[i][l] = Bounds { max, min };
-            let rows = &mut self.chunks[i].rows;
-            rows[ROW_UPPER].h.0[l] = if max.is_finite() { max } else { 0.0 };
-            rows[ROW_LOWER].h.0[l] = if min.is_finite() { -min } else { 0.0 };
+            self.chunks[i].set_bounds(l, max, min);
         }
         let unit = s.powi(K::DEGREE);
         let st = &self.settings;

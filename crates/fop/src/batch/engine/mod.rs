@@ -18,6 +18,7 @@
 //! depend on the problems beside it (the tests check this bit for bit).
 //!
 //! One concern to a file:
+//! - `kernel.rs`: the per-contact half of every walk, behind the trait the driver uses;
 //! - `load.rs`: a problem's data into a lane (internal units, rows, rank check);
 //! - `init.rs`: the initial point of the lanes just loaded;
 //! - `step.rs`: one predictor–corrector iteration of every lane;
@@ -30,10 +31,12 @@
 
 mod finish;
 mod init;
+mod kernel;
 mod load;
 mod reduced;
 mod step;
 
+pub(crate) use kernel::LaneKernel;
 pub(crate) use load::Loaded;
 
 use std::marker::PhantomData;
@@ -45,7 +48,7 @@ use crate::lanes::{F, Isa, Mask, W};
 use crate::model::{Bounds, ContactModel};
 use crate::settings::Settings;
 use crate::solution::Solution;
-use crate::solver::pd::{Chunk, DualCone, Form, Rules};
+use crate::solver::pd::{DualCone, Form, Rules};
 use reduced::LaneFactor;
 
 /// Debug tracing (temporary).
@@ -151,14 +154,14 @@ impl Default for Lane {
     }
 }
 
-/// The engine for problems of M contacts of model C (D force components) and objective K
-/// (objective cone of dimension NO), W at a time. Sized for M at construction; a
+/// The engine for problems of M contacts of model C (D force components) and objective K,
+/// W at a time, with per-contact kernels Ch. Sized for M at construction; a
 /// [`LaneEngine::step`] allocates nothing.
-pub(crate) struct LaneEngine<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> {
+pub(crate) struct LaneEngine<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> {
     m: usize,
     settings: Settings,
-    /// Chunk i holds contact i of every lane's problem.
-    chunks: Vec<Chunk<D, NO>>,
+    /// Kernel i holds contact i of every lane's problem.
+    chunks: Vec<Ch>,
     /// Contact i's cone, bounds (user and internal units) and rotation (columns x, y, n) in
     /// each lane.
     cones: Vec<[C; W]>,
@@ -181,15 +184,11 @@ pub(crate) struct LaneEngine<K: Form, C: LaneCone<D>, const D: usize, const NO: 
     _objective: PhantomData<K>,
 }
 
-impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, D, NO> {
+impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngine<K, C, Ch, D> {
     /// An engine for problems of `m` contacts, solved with `settings` (allocates all its
     /// storage).
     pub fn new(m: usize, settings: Settings) -> Self {
-        let mut chunks = vec![Chunk::<D, NO>::default(); m];
-        for ch in chunks.iter_mut() {
-            ch.n = W;
-            ch.act = Mask::default();
-        }
+        let chunks = vec![Ch::empty(); m];
         let cone = C::unit_cone();
         let dims = vec![D; m];
         let unbounded = Bounds {
@@ -214,11 +213,6 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
             solution: Solution::new(&dims),
             _objective: PhantomData,
         }
-    }
-
-    /// The number of contacts of this engine's problems.
-    pub fn contacts(&self) -> usize {
-        self.m
     }
 
     /// The first empty lane, if any.

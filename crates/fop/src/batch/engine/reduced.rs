@@ -14,7 +14,9 @@ use nalgebra::Vector6;
 
 use crate::lanes::{F, Mask, W};
 use crate::solver::newton::{PIVOT_RATIO_MIN, ReducedFactor, ReducedSums};
-use crate::solver::pd::{Chunk, LaneReduced};
+use crate::solver::pd::{DualCone, Form, LaneReduced};
+
+use super::LaneKernel;
 
 /// A factor L of each lane's reduced matrix (L Lᵀ = S22 + s21 s21ᵀ/s11) and the shared
 /// scalar's Schur complement s11.
@@ -46,11 +48,7 @@ impl LaneFactor {
     /// `want` that need the one-problem path's factor ([`LaneFactor::fix_lane`]).
     #[inline(always)]
     pub fn formed(sums: &LaneReduced, shared: bool, want: Mask) -> (Self, Mask) {
-        let s11 = if shared {
-            sums.sigma
-        } else {
-            F::splat(1.0)
-        };
+        let s11 = if shared { sums.sigma } else { F::splat(1.0) };
         let inv_s11 = 1.0 / s11;
         let mut good = s11.gt(F::zero());
         let mut rows = [[F::zero(); 6]; 6];
@@ -96,12 +94,12 @@ impl LaneFactor {
     /// Lane `l`'s factor from the one-problem path: its formed matrix with a diagonal shift
     /// if that suffices, else from the rows of every block (`chunks`, one contact each). The
     /// lane is left without a factor if neither exists.
-    pub fn fix_lane<const D: usize, const NO: usize>(
+    pub fn fix_lane<K: Form, C: DualCone<D>, Ch: LaneKernel<K, C, D>, const D: usize>(
         &mut self,
         l: usize,
         sums: &LaneReduced,
         shared: bool,
-        chunks: &[Chunk<D, NO>],
+        chunks: &[Ch],
     ) {
         let mut s = ReducedSums::zero();
         for r in 0..6 {
@@ -117,9 +115,9 @@ impl LaneFactor {
         let none = Vector6::zeros();
         let mut factor = ReducedFactor::new(&s, own, &none);
         if factor.as_ref().is_none_or(|f| f.lost_accuracy()) {
-            let columns = chunks.iter().flat_map(|ch| {
-                (0..D).map(move |j| Vector6::from_fn(|r, _| ch.block.y[j][r].0[l]))
-            });
+            let columns = chunks
+                .iter()
+                .flat_map(|ch| (0..D).map(move |j| ch.y_column(l, j)));
             factor = ReducedFactor::from_rows(&s, own, &none, columns);
         }
         let Some(f) = factor else {

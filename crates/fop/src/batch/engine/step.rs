@@ -16,49 +16,13 @@ use crate::lane_soc::max_step_lp;
 use crate::lanes::{F, Mask, W};
 use crate::solution::{Solution, Status};
 use crate::solver::pd::{
-    BackSums, CONSTANT, Form, LaneDual, LaneGlobals, LaneReduced, LaneRhs, REFINE_FROM_MU,
-    REFINE_ROUNDS, REFINE_TOL, RefineSums, ResidualSums, STEP, STEP_FRACTION, STEP_MIN,
-    add_back_sums, forward_constant,
+    BackSums, Form, LaneGlobals, LaneReduced, LaneRhs, REFINE_FROM_MU, REFINE_ROUNDS, REFINE_TOL,
+    RefineSums, ResidualSums, STEP_FRACTION, STEP_MIN,
 };
 
+use super::kernel::{LaneDualSums, Prepared};
 use super::reduced::{LaneFactor, lanes};
-use super::{LaneCone, LaneEngine};
-
-/// Sums of the dual parts over each lane's contacts (`DualParts` lane by lane).
-#[derive(Clone, Copy, Debug, Default)]
-pub(super) struct LaneDualSums {
-    pub bound_term: F,
-    pub sum_dist: F,
-    pub max_dist: F,
-    pub sum_dist2: F,
-    pub sum_shift: F,
-    pub sum_norm: F,
-}
-
-impl LaneDualSums {
-    #[inline(always)]
-    fn add(&mut self, p: &LaneDual) {
-        self.bound_term += p.bound_term;
-        self.sum_dist += p.dist;
-        self.max_dist = self.max_dist.max(p.dist);
-        self.sum_dist2 += p.dist2;
-        self.sum_shift += p.shift;
-        self.sum_norm += p.norm;
-    }
-}
-
-/// What the `prepare` walk sums over each lane's contacts.
-#[derive(Clone, Copy, Debug)]
-struct Prepared {
-    res: ResidualSums,
-    dual: LaneDualSums,
-    reduced: LaneReduced,
-    rhs1: LaneRhs,
-    rhs2: LaneRhs,
-    /// Lanes whose cones were all inside and scaled, and whose blocks all factored.
-    scaled: Mask,
-    factored: Mask,
-}
+use super::{LaneCone, LaneEngine, LaneKernel};
 
 /// The embedding's residuals, lane by lane (`solver/pd/residuals.rs`'s `Residuals`).
 #[derive(Clone, Copy, Debug)]
@@ -92,7 +56,7 @@ impl From<BackSums> for Totals {
 /// A solve's global steps: dσ, dy, the sums dτ needs, and the lanes where it is finite.
 type Solved = (F, [F; 6], Totals, Mask);
 
-impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, D, NO> {
+impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngine<K, C, Ch, D> {
     /// One iteration of every lane's problem (the lanes loaded since the last one start at
     /// their initial point); the answer of every lane that ends goes to `done` with the
     /// caller's index, and the lane is empty again.
@@ -119,7 +83,7 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
             return;
         }
         for ch in self.chunks.iter_mut() {
-            ch.act = live;
+            ch.set_act(live);
         }
         let pre = self.prepare(live);
         let res = self.residuals(&pre.res);
@@ -140,8 +104,17 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
         if super::tracing() {
             eprintln!(
                 "it {} tau {:.3e} kappa {:.3e} mu {:.3e} pobj {:.6e} gap {:.3e} best {:.9e} scaled {} factored {} factor {} refine {}",
-                self.lanes[0].run_iterations, self.g.tau.0[0], self.g.kappa.0[0], res.mu.0[0], res.pobj.0[0], res.gap.0[0],
-                self.lanes[0].best_bound, pre.scaled.lane(0), pre.factored.lane(0), self.factor.ok.lane(0), self.lanes[0].refine
+                self.lanes[0].run_iterations,
+                self.g.tau.0[0],
+                self.g.kappa.0[0],
+                res.mu.0[0],
+                res.pobj.0[0],
+                res.gap.0[0],
+                self.lanes[0].best_bound,
+                pre.scaled.lane(0),
+                pre.factored.lane(0),
+                self.factor.ok.lane(0),
+                self.lanes[0].refine
             );
         }
         let running = self.certify(live, &res, &pre.dual, done);
@@ -149,7 +122,7 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
             return;
         }
         for ch in self.chunks.iter_mut() {
-            ch.act = running;
+            ch.set_act(running);
         }
         for l in lanes(running) {
             self.lanes[l].run_iterations += 1;
@@ -161,7 +134,12 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
             self.lanes[l].pending = if failed.lane(l) { 0.0 } else { alpha.0[l] };
         }
         if super::tracing() {
-            eprintln!("   alpha {:.3e} failed {} short {}", alpha.0[0], failed.lane(0), short.lane(0));
+            eprintln!(
+                "   alpha {:.3e} failed {} short {}",
+                alpha.0[0],
+                failed.lane(0),
+                short.lane(0)
+            );
         }
         let stopped = failed.or(short);
         if stopped.any(W) {
@@ -195,8 +173,8 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
             #[inline(always)]
             || {
                 for ch in chunks.iter_mut() {
-                    ch.act = live;
-                    ch.update::<K>(alpha);
+                    ch.set_act(live);
+                    ch.update(alpha);
                 }
             },
         );
@@ -231,22 +209,7 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
             #[inline(always)]
             || {
                 for (i, ch) in chunks.iter_mut().enumerate() {
-                    ch.update::<K>(alpha);
-                    let aty = ch.residuals::<K>(&lg, &mut acc.res);
-                    let parts = ch.dual_parts(&cones[i], &bounds[i], &aty, inv_tau);
-                    acc.dual.add(&parts);
-                    acc.scaled = acc.scaled.and(ch.scale::<K>());
-                    // Lanes whose cones left the interior are not factored (their answer is
-                    // decided now); the others' blocks are.
-                    ch.act = acc.scaled;
-                    let singular = ch.factor::<K>(&mut acc.reduced);
-                    acc.factored = acc.factored.and(singular.not());
-                    forward_constant::<K, D, NO>(ch, &mut acc.rhs1);
-                    ch.set_predictor_rhs::<K>();
-                    let q1 = std::array::from_fn(|j| -ch.rx[j]);
-                    let q1u = -ch.rxu;
-                    ch.forward::<K, STEP>(&q1, q1u, &mut acc.rhs2);
-                    ch.act = live;
+                    ch.prepare(alpha, &lg, inv_tau, &cones[i], &bounds[i], &mut acc);
                 }
             },
         );
@@ -322,8 +285,7 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
             #[inline(always)]
             || {
                 for ch in chunks.iter_mut() {
-                    let (q1, q1u) = ch.set_corrector_rhs::<K>(eta, sm);
-                    ch.forward::<K, STEP>(&q1, q1u, &mut rhs);
+                    ch.correct(eta, sm, &mut rhs);
                 }
             },
         );
@@ -401,8 +363,7 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
             #[inline(always)]
             || {
                 for ch in chunks.iter_mut() {
-                    ch.combine::<K>(dtau);
-                    alpha = alpha.min(ch.step_length::<K>(affine));
+                    alpha = alpha.min(ch.step(dtau, affine));
                 }
             },
         );
@@ -421,8 +382,13 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
     ) -> (Solved, Solved) {
         let shared = K::EPIGRAPH_SHARED;
         let f = &self.factor;
-        let (ds1, dy1, ok1) =
-            f.solve(&rhs1.yrho, rhs1.zrho, rhs1.shared + shared_c, minus_w, shared);
+        let (ds1, dy1, ok1) = f.solve(
+            &rhs1.yrho,
+            rhs1.zrho,
+            rhs1.shared + shared_c,
+            minus_w,
+            shared,
+        );
         let (ds2, dy2, ok2) = f.solve(
             &rhs2.yrho,
             rhs2.zrho,
@@ -436,10 +402,7 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
             #[inline(always)]
             || {
                 for ch in chunks.iter_mut() {
-                    ch.back::<K, CONSTANT>(ds1, &dy1);
-                    add_back_sums::<K, CONSTANT, D, NO>(ch, &mut sums.0);
-                    ch.back::<K, STEP>(ds2, &dy2);
-                    add_back_sums::<K, STEP, D, NO>(ch, &mut sums.1);
+                    ch.back_pair((ds1, &dy1), (ds2, &dy2), &mut sums);
                 }
             },
         );
@@ -471,8 +434,7 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
             #[inline(always)]
             || {
                 for ch in chunks.iter_mut() {
-                    ch.back::<K, CT>(ds, &dy);
-                    add_back_sums::<K, CT, D, NO>(ch, &mut back_sums);
+                    ch.back::<CT>(ds, &dy, &mut back_sums);
                 }
             },
         );
@@ -507,7 +469,7 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
                 #[inline(always)]
                 || {
                     for ch in chunks.iter_mut() {
-                        ch.refine_residual::<K, CT>(ds, &dy, first, live, &mut sums);
+                        ch.refine_residual::<CT>(ds, &dy, first, live, &mut sums);
                     }
                 },
             );
@@ -544,16 +506,15 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
                 #[inline(always)]
                 || {
                     for ch in chunks.iter_mut() {
-                        let s = *ch.solve_ref::<CT>();
-                        ch.forward::<K, CT>(&s.q1, s.q1u, &mut rs);
+                        ch.refine_forward::<CT>(&mut rs);
                     }
                 },
             );
             let q1s_live = F::select(live, q1s, zero);
             let q2_live: [F; 6] = std::array::from_fn(|r| F::select(live, q2[r], zero));
-            let solved = self
-                .factor
-                .solve(&rs.yrho, rs.zrho, rs.shared + q1s_live, &q2_live, shared);
+            let solved =
+                self.factor
+                    .solve(&rs.yrho, rs.zrho, rs.shared + q1s_live, &q2_live, shared);
             (ds, dy) = (
                 F::select(live, solved.0, zero),
                 std::array::from_fn(|r| F::select(live, solved.1[r], zero)),
@@ -565,8 +526,7 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
                 #[inline(always)]
                 || {
                     for ch in chunks.iter_mut() {
-                        ch.back::<K, CT>(ds, &dy);
-                        add_back_sums::<K, CT, D, NO>(ch, &mut unused);
+                        ch.back::<CT>(ds, &dy, &mut unused);
                     }
                 },
             );
@@ -581,11 +541,10 @@ impl<K: Form, C: LaneCone<D>, const D: usize, const NO: usize> LaneEngine<K, C, 
             #[inline(always)]
             || {
                 for ch in chunks.iter_mut() {
-                    add_back_sums::<K, CT, D, NO>(ch, &mut sums);
+                    ch.back_sums::<CT>(&mut sums);
                 }
             },
         );
         (ds, dy, sums.into(), ok)
     }
 }
-

@@ -148,12 +148,13 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
         }
         let limit = PRACTICAL_LIMIT.powi(K::DEGREE);
         // Until the iterate's complementarity is near the target gap, the forces it gives
-        // cannot be certified; near the feasibility boundary (κ ≥ τ: the embedding heads
+        // cannot be certified; near the feasibility boundary (κ > τ: the embedding heads
         // for a certificate) the forces are tried throughout, as the answer may be a huge
-        // optimum rather than a certificate.
+        // optimum rather than a certificate. (At the initial point κ = τ = 1 and nothing
+        // can be certified yet.)
         let target = CERTIFY_GAP * rules.target_gap(self.best_bound);
         let worth_trying = (res.pobj - self.best_bound <= target
-            && (res.gap <= target || kappa >= tau))
+            && (res.gap <= target || kappa > tau))
             || self.best_bound >= limit
             || rules.upper_target.is_some_and(|u| res.pobj < u)
             || rules.lower_target.is_some_and(|l| self.best_bound > l);
