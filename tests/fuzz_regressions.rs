@@ -101,3 +101,28 @@ fn forces_an_early_exit_claims_are_finite_and_hold_the_object() {
             .unwrap_or_else(|e| panic!("{:?}: {e}", sol.status));
     }
 }
+
+/// `solver`, found in the issue-26 campaign (2026-12-22, at 14:22 UTC, 351 executions into
+/// the solver's run): no load (w = 0), `sum_force`, `rel_tol` 1e-6, 10 contacts of which 8
+/// are the same point contact (same position, normal and friction). The cold solve ends in
+/// `NumericalTrouble` (value inf, bound 1.73), an undecided status: an input the solver
+/// must decide. The campaign's second run found four more of the family within minutes:
+/// coincident contacts are not needed (4 distinct contacts, the third input here), and
+/// `max_force` and a warm start to an almost zero wrench end the same way. All end in
+/// `NumericalTrouble` with no load or almost none.
+#[test]
+#[ignore = "open (issue 26): the primal–dual solver ends in NumericalTrouble; solver/pd belongs to another engineer"]
+fn no_load_sum_force_with_eight_coincident_contacts_is_decided() {
+    solve_and_verify(
+        include_str!("data/fuzz/solver-eight-coincident-contacts-no-load-sum-force.json"),
+        1e-6,
+    );
+    solve_and_verify(
+        include_str!("data/fuzz/solver-coincident-contacts-no-load-sum-force-2.json"),
+        1e-6,
+    );
+    solve_and_verify(
+        include_str!("data/fuzz/solver-four-contacts-no-load-sum-force.json"),
+        1e-6,
+    );
+}
