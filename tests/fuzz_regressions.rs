@@ -126,3 +126,33 @@ fn no_load_sum_force_with_eight_coincident_contacts_is_decided() {
         1e-6,
     );
 }
+
+/// `solver`, found in the issue-26 campaign's second run (2026-12-22, 14:25–14:38 UTC,
+/// twice in 147163 executions): a pure torque (no force) that no grasp of these contacts
+/// can hold. The solver answers `Infeasible`, but its certificate fails the independent
+/// check: A_iᵀv lies outside the dual cone K_i* of contact 0 by 7.6e-9 (cold, `rel_tol`
+/// 1e-6) and by 7.0e-8 (the third solve of a warm-started sequence, `rel_tol` 1e-3).
+#[test]
+#[ignore = "open (issue 26): the infeasibility certificate is slightly outside a dual cone; solver/pd belongs to another engineer"]
+fn an_infeasible_pure_torque_has_a_certificate_the_check_accepts() {
+    solve_and_verify(
+        include_str!("data/fuzz/solver-infeasible-certificate-outside-dual-cone.json"),
+        1e-6,
+    );
+    let zero = [0.0, 0.0, -0.0, 0.0, 0.0, -0.0];
+    solve_warm_and_verify(
+        include_str!("data/fuzz/solver-infeasible-certificate-outside-dual-cone-warm.json"),
+        1e-3,
+        &[
+            zero,
+            [
+                -0.0,
+                -0.0,
+                -0.0,
+                0.566594887517014,
+                0.0,
+                -0.8123030709977771,
+            ],
+        ],
+    );
+}
