@@ -45,6 +45,11 @@ pub struct Args {
     /// Worker threads (default: one per core).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub threads: Option<u32>,
+    /// Solve JSON Lines one problem at a time instead of one problem per SIMD lane (for
+    /// comparisons: the answers have the same statuses and certified brackets, and each
+    /// line's solve_time_us is its own instead of its batch's mean).
+    #[arg(long)]
+    pub one_at_a_time: bool,
 }
 
 /// Longest accepted input line. A problem line is about 200 bytes per contact, so this is
@@ -84,16 +89,107 @@ struct Worker {
     solver: Option<fop::Solver>,
     /// The problem of the line being solved (its contacts' buffer reused line after line).
     line: ProblemLine,
+    /// The lanes, for whole batches of lines (None: one line at a time).
+    lanes: Option<fop::batch::BatchWorker>,
+    /// A batch's problems, read into buffers reused batch after batch.
+    read: Vec<ProblemLine>,
+    /// For each read problem, its place in the batch.
+    slot: Vec<usize>,
 }
 
 impl Worker {
-    fn new(settings: fop::Settings, objective: Option<fop::Objective>) -> Self {
+    fn new(settings: fop::Settings, objective: Option<fop::Objective>, lanes: bool) -> Self {
         Self {
             settings,
             objective,
             solver: None,
             line: ProblemLine::new(),
+            lanes: lanes
+                .then(|| fop::batch::BatchWorker::new(settings).ok())
+                .flatten(),
+            read: Vec::new(),
+            slot: Vec::new(),
         }
+    }
+
+    /// Solves a batch of JSON Lines into their result lines, in order: through the lanes
+    /// if the worker has them. The solve_time_us of each line there is the batch's solve
+    /// time (setup included) divided by its number of problems.
+    fn solve_lines(&mut self, lines: &[(usize, Result<String, String>)]) -> Vec<Done> {
+        let Some(lanes) = self.lanes.as_mut() else {
+            return lines
+                .iter()
+                .map(|(line, text)| match text {
+                    Ok(text) => self.solve_line(*line, text),
+                    Err(message) => not_text(*line, message),
+                })
+                .collect();
+        };
+        let mut done: Vec<Option<Done>> = Vec::with_capacity(lines.len());
+        self.slot.clear();
+        for (k, (line, text)) in lines.iter().enumerate() {
+            let text = match text {
+                Ok(text) => text,
+                Err(message) => {
+                    done.push(Some(not_text(*line, message)));
+                    continue;
+                }
+            };
+            if self.read.len() == self.slot.len() {
+                self.read.push(ProblemLine::new());
+            }
+            let buf = &mut self.read[self.slot.len()];
+            match read_problem_line_into(*line, text, buf) {
+                Err(e) => done.push(Some(bad_input(*line, &e))),
+                Ok(()) => {
+                    if let Some(o) = self.objective {
+                        buf.problem.objective = o;
+                    }
+                    self.slot.push(k);
+                    done.push(None);
+                }
+            }
+        }
+        let start = Instant::now();
+        let mut records: Vec<Option<SolveRecord>> = self.slot.iter().map(|_| None).collect();
+        let (read, slot) = (&mut self.read, &self.slot);
+        lanes.solve_with(
+            &mut records,
+            |j, p| p.clone_from(&read[j].problem),
+            |j, answer, record| {
+                let (line, name) = (lines[slot[j]].0, read[j].name.clone());
+                *record = Some(match answer {
+                    Ok(sol) => SolveRecord::from_solution(
+                        name,
+                        Some(line),
+                        read[j].problem.objective,
+                        sol,
+                        f64::NAN,
+                    ),
+                    Err(e) => SolveRecord::error(name, Some(line), format!("setup: {e}")),
+                });
+            },
+        );
+        let us = start.elapsed().as_secs_f64() * 1e6 / records.len().max(1) as f64;
+        for (record, &k) in records.into_iter().zip(slot) {
+            let mut record = record.expect("the lanes answer every problem");
+            if record.newton_steps.is_some() {
+                record.solve_time_us = Some(us);
+            }
+            let outcome = if record.outcome == "error" {
+                Outcome::Failed
+            } else {
+                Outcome::Solved(record.status)
+            };
+            done[k] = Some(Done {
+                line: record.to_json_line(),
+                outcome,
+                message: None,
+            });
+        }
+        done.into_iter()
+            .map(|d| d.expect("every line has its result"))
+            .collect()
     }
 
     /// Solves one document of a whole-file read into its result line.
@@ -460,7 +556,7 @@ pub fn run(args: Args) -> ExitCode {
                 return exit(EXIT_INPUT);
             }
         }
-        let mut worker = Worker::new(settings, args.objective);
+        let mut worker = Worker::new(settings, args.objective, false);
         for entry in read_problems(&text) {
             let done = worker.solve(&entry);
             if let Some(m) = &done.message {
@@ -495,7 +591,8 @@ pub fn run(args: Args) -> ExitCode {
             let rx = Arc::clone(&batch_rx);
             let tx = done_tx.clone();
             let objective = args.objective;
-            std::thread::spawn(move || solve_batches(&rx, &tx, settings, objective))
+            let lanes = !args.one_at_a_time;
+            std::thread::spawn(move || solve_batches(&rx, &tx, settings, objective, lanes))
         })
         .collect();
     // Only the workers hold the queue and the result channel now: when they are gone, the
@@ -596,8 +693,9 @@ fn solve_batches(
     tx: &std::sync::mpsc::Sender<Solved>,
     settings: fop::Settings,
     objective: Option<fop::Objective>,
+    lanes: bool,
 ) {
-    let mut worker = Worker::new(settings, objective);
+    let mut worker = Worker::new(settings, objective, lanes);
     loop {
         let next = rx
             .lock()
@@ -606,14 +704,7 @@ fn solve_batches(
         let Ok(batch) = next else {
             return;
         };
-        let done = batch
-            .lines
-            .iter()
-            .map(|(line, text)| match text {
-                Ok(text) => worker.solve_line(*line, text),
-                Err(message) => not_text(*line, message),
-            })
-            .collect();
+        let done = worker.solve_lines(&batch.lines);
         let solved = Solved {
             index: batch.index,
             done,

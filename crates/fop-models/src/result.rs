@@ -8,7 +8,7 @@
 //! `value`, `lower_bound`, `forces` (local frame, one array per contact: 3 numbers, or 4 with
 //! the torque of a soft contact), `forces_global` (per contact: the force in the global
 //! frame, then the moment τ·n̂, 6 numbers), `dual` (the dual vector v; for infeasible
-//! problems the certificate), `newton_steps`, `solve_time_us` (setup + solve). Non-finite
+//! problems the certificate), `newton_steps`, `solve_time_us` (setup + solve; a batch's mean in a batch). Non-finite
 //! numbers are written as `null`. Forces are `null` unless the solver returned forces that
 //! hold the object.
 //!

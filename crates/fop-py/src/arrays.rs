@@ -1,5 +1,10 @@
-//! `fop.solve_arrays`: N grasps of M point contacts each, given as arrays, solved across
-//! threads with the GIL released, answers written straight into preallocated arrays.
+//! `fop.solve_arrays`: N grasps of M contacts each, given as arrays, solved across threads
+//! with the GIL released, answers written straight into preallocated arrays.
+//!
+//! Every contact model goes through the arrays: optional (N, M) arrays give the torsion
+//! coefficient of soft contacts and the max/min normal force bounds, NaN meaning "none" for
+//! that contact (a point contact, no bound). Problems of one shape (M, contact model,
+//! objective) run through the problem-per-lane engine of [`fop::batch`].
 //!
 //! The Python wrapper (`python/fop/__init__.py`) checks dtypes and shapes with messages that
 //! name the argument, broadcasts a scalar μ and makes every array C-contiguous float64; this
@@ -61,7 +66,7 @@ fn shape_error(name: &str, expected: String, got: &[usize]) -> PyErr {
 /// The array form of `solve_batch` (use `fop.solve_arrays`, which checks and converts its
 /// arguments first).
 #[pyfunction]
-#[pyo3(name = "_solve_arrays", signature = (positions, normals, mu, wrenches, tangents=None, objective_name="max_force", rel_tol=1e-3, abs_tol=None, method="auto", max_newton_steps=200, threads=None))]
+#[pyo3(name = "_solve_arrays", signature = (positions, normals, mu, wrenches, tangents=None, torsion=None, max_normal=None, min_normal=None, objective_name="max_force", rel_tol=1e-3, abs_tol=None, method="auto", max_newton_steps=200, threads=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve_arrays<'py>(
     py: Python<'py>,
@@ -70,6 +75,9 @@ pub fn solve_arrays<'py>(
     mu: PyReadonlyArray2<'py, f64>,
     wrenches: PyReadonlyArray2<'py, f64>,
     tangents: Option<PyReadonlyArray3<'py, f64>>,
+    torsion: Option<PyReadonlyArray2<'py, f64>>,
+    max_normal: Option<PyReadonlyArray2<'py, f64>>,
+    min_normal: Option<PyReadonlyArray2<'py, f64>>,
     objective_name: &str,
     rel_tol: f64,
     abs_tol: Option<f64>,
@@ -112,6 +120,28 @@ pub fn solve_arrays<'py>(
     {
         return Err(shape_error("tangents", format!("({n}, {m}, 3)"), t.shape()));
     }
+    let per_contact = |a: &Option<PyReadonlyArray2<'py, f64>>, name: &str| -> PyResult<()> {
+        match a {
+            Some(a) if a.shape() != [n, m] => {
+                Err(shape_error(name, format!("({n}, {m})"), a.shape()))
+            }
+            _ => Ok(()),
+        }
+    };
+    per_contact(&torsion, "torsion")?;
+    per_contact(&max_normal, "max_normal")?;
+    per_contact(&min_normal, "min_normal")?;
+    let optional = |a: &'py Option<PyReadonlyArray2<'py, f64>>, name: &str| match a {
+        Some(a) => slice(a.as_slice(), name).map(Some),
+        None => Ok(None),
+    };
+    let tor = optional(&torsion, "torsion")?;
+    let max_n = optional(&max_normal, "max_normal")?;
+    let min_n = optional(&min_normal, "min_normal")?;
+    // A contact's force has a fourth component, its torsional moment, where soft contacts
+    // may appear.
+    let width = if tor.is_some() { 4 } else { 3 };
+    let given = |a: Option<&[f64]>, k: usize| a.map(|a| a[k]).filter(|x| !x.is_nan());
     let pos = slice(positions.as_slice(), "positions")?;
     let nor = slice(normals.as_slice(), "normals")?;
     let mus = slice(mu.as_slice(), "mu")?;
@@ -125,7 +155,7 @@ pub fn solve_arrays<'py>(
     let mut value = vec![0.0; n];
     let mut lower = vec![0.0; n];
     let mut steps = vec![0u32; n];
-    let mut forces = vec![0.0; n * m * 3];
+    let mut forces = vec![0.0; n * m * width];
     let mut dual = vec![0.0; n * 6];
     let errors: Mutex<Vec<(usize, String)>> = Mutex::new(Vec::new());
     let err_code = error_code();
@@ -134,7 +164,7 @@ pub fn solve_arrays<'py>(
         .zip(value.iter_mut())
         .zip(lower.iter_mut())
         .zip(steps.iter_mut())
-        .zip(forces.chunks_mut(3 * m))
+        .zip(forces.chunks_mut(width * m))
         .zip(dual.chunks_mut(6))
         .map(|(((((code, value), lower), steps), forces), dual)| Row {
             code,
@@ -162,9 +192,9 @@ pub fn solve_arrays<'py>(
                     c.normal = v3(nor, k);
                     c.tangent = tan.map(|t| v3(t, k));
                     c.mu = mus[k];
-                    c.torsion = None;
-                    c.max_normal = None;
-                    c.min_normal = None;
+                    c.torsion = given(tor, k);
+                    c.max_normal = given(max_n, k);
+                    c.min_normal = given(min_n, k);
                 }
                 p.wrench.copy_from_slice(&wre[6 * i..6 * i + 6]);
                 p.objective = objective;
@@ -178,7 +208,10 @@ pub fn solve_arrays<'py>(
                     row.dual.copy_from_slice(&s.dual);
                     if s.status.has_feasible_forces() {
                         for (c_idx, f) in s.forces().enumerate() {
-                            row.forces[3 * c_idx..3 * c_idx + 3].copy_from_slice(&f[..3]);
+                            let out = &mut row.forces[width * c_idx..width * (c_idx + 1)];
+                            out.fill(0.0);
+                            let n = f.len().min(width);
+                            out[..n].copy_from_slice(&f[..n]);
                         }
                     } else {
                         row.forces.fill(f64::NAN);
@@ -206,7 +239,7 @@ pub fn solve_arrays<'py>(
     out.set_item("code", PyArray1::from_vec(py, code))?;
     out.set_item("value", PyArray1::from_vec(py, value))?;
     out.set_item("lower_bound", PyArray1::from_vec(py, lower))?;
-    let forces = Array3::from_shape_vec((n, m, 3), forces).expect("n·m·3 forces");
+    let forces = Array3::from_shape_vec((n, m, width), forces).expect("n·m·width forces");
     out.set_item("forces", PyArray3::from_owned_array(py, forces))?;
     let dual = Array2::from_shape_vec((n, 6), dual).expect("n·6 duals");
     out.set_item("dual", PyArray2::from_owned_array(py, dual))?;

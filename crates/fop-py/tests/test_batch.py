@@ -1,4 +1,6 @@
-"""solve_batch and solve_arrays: the same answers as single solves, bit for bit; per-problem
+"""solve_batch and solve_arrays: the single solves' statuses with certified brackets that hold
+theirs (the batch runs one problem per SIMD lane; solve_arrays and solve_batch agree bit for
+bit); every contact model through the arrays; per-problem
 setup errors reported without stopping the batch; shape and dtype errors; the GIL is
 released."""
 
@@ -44,14 +46,25 @@ def identical(a, b):
     np.testing.assert_array_equal(a.dual, b.dual)
 
 
-def test_batch_equals_single_on_the_corpora():
+def same_answer(b, s):
+    """b answers s's problem as the one-problem path did: the same status, and where both
+    are certified optimal, brackets that hold each other's F* (each holds F*)."""
+    assert b.status == s.status
+    if s.status == "optimal":
+        slack = 1e-12 * max(1.0, abs(s.value))
+        assert b.lower_bound <= s.value + slack and s.lower_bound <= b.value + slack
+
+
+def test_batch_agrees_with_single_on_the_corpora():
     problems = [p for name in ("grasp-point.jsonl", "grasp-soft.jsonl", "objectives-bounds.jsonl")
                 for p, _ in corpus(name)]
+    first = fop.solve_batch(problems, rel_tol=1e-6, threads=1)
     for threads in (None, 1, 2):
         batch = fop.solve_batch(problems, rel_tol=1e-6, threads=threads)
         assert len(batch) == len(problems)
-        for p, b in zip(problems, batch):
-            identical(b, fop.solve(p, rel_tol=1e-6))
+        for p, b, f in zip(problems, batch, first):
+            same_answer(b, fop.solve(p, rel_tol=1e-6))
+            identical(b, f)  # an answer does not depend on the number of threads
             assert b.solve_time_us > 0
     assert fop.solve_batch([]) == []
 
@@ -90,6 +103,41 @@ def test_solve_arrays_equals_solve_batch(objective):
         np.testing.assert_array_equal(out["forces"][i], s.forces)
         np.testing.assert_array_equal(out["dual"][i], s.dual)
         assert out["newton_steps"][i] == s.newton_steps
+
+
+@pytest.mark.parametrize("objective", ["max_force", "sum_force"])
+def test_solve_arrays_takes_every_contact_model(objective):
+    positions, normals, mu, wrenches = random_grasps(300, 4, seed=3)
+    rng = np.random.default_rng(4)
+    torsion = rng.uniform(0.005, 0.02, size=(300, 4))
+    torsion[::3, 1] = np.nan  # mixed point and soft contacts in every third grasp
+    max_normal = np.full((300, 4), np.nan)
+    max_normal[::2, 0] = 20.0
+    min_normal = np.full((300, 4), np.nan)
+    min_normal[1::4, 2] = 0.5
+    out = fop.solve_arrays(positions, normals, mu, wrenches, objective=objective, rel_tol=1e-6,
+                           torsion=torsion, max_normal=max_normal, min_normal=min_normal)
+    assert out["forces"].shape == (300, 4, 4) and out["errors"] == []
+    problems = []
+    for i in range(300):
+        contacts = []
+        for j in range(4):
+            opt = lambda a: None if np.isnan(a[i, j]) else float(a[i, j])
+            contacts.append(fop.Contact(positions[i, j], normals[i, j], mu[i, j], torsion=opt(torsion),
+                                        max_normal=opt(max_normal), min_normal=opt(min_normal)))
+        problems.append(fop.Problem(contacts, wrenches[i], objective=objective))
+    batch = fop.solve_batch(problems, rel_tol=1e-6)
+    assert len({s.status for s in batch}) >= 2
+    for i, s in enumerate(batch):
+        assert out["status"][i] == s.status
+        np.testing.assert_array_equal(out["value"][i], s.value)
+        np.testing.assert_array_equal(out["lower_bound"][i], s.lower_bound)
+        if s.status == "optimal":
+            np.testing.assert_array_equal(out["forces"][i, :, :3], s.forces)
+            np.testing.assert_array_equal(out["forces"][i, :, 3], s.torques)
+        same_answer(s, fop.solve(problems[i], rel_tol=1e-6))
+    with pytest.raises(ValueError, match=r"torsion: expected shape \(300, 4\)"):
+        fop.solve_arrays(positions, normals, mu, wrenches, torsion=torsion[:, :3])
 
 
 def test_solve_arrays_scalar_mu_and_tangents():

@@ -42,7 +42,7 @@ pub(crate) fn unit<const N: usize>() -> V<N> {
 pub(crate) fn dot<const N: usize>(a: &V<N>, b: &V<N>, n: usize) -> F {
     let mut s = a[0] * b[0];
     for k in 1..n {
-        s += a[k] * b[k];
+        s = a[k].mul_add(b[k], s);
     }
     s
 }
@@ -61,7 +61,7 @@ pub(crate) fn scale<const N: usize>(a: &V<N>, f: F, n: usize) -> V<N> {
 #[inline(always)]
 pub(crate) fn axpy<const N: usize>(a: &mut V<N>, b: &V<N>, f: F, n: usize) {
     for k in 0..n {
-        a[k] += b[k] * f;
+        a[k] = b[k].mul_add(f, a[k]);
     }
 }
 
@@ -70,7 +70,7 @@ pub(crate) fn axpy<const N: usize>(a: &mut V<N>, b: &V<N>, f: F, n: usize) {
 pub(crate) fn body_norm<const N: usize>(u: &V<N>, n: usize) -> F {
     let mut s = F::zero();
     for k in 1..n {
-        s += u[k] * u[k];
+        s = u[k].mul_add(u[k], s);
     }
     s.sqrt()
 }
@@ -180,11 +180,12 @@ impl<const N: usize> LaneNt<N> {
     fn rotate(&self, v: &V<N>, fp: F, fm: F, n: usize) -> V<N> {
         let t = dot(&self.u, v, n);
         let (a, b) = (v[0] + t, v[0] - t);
-        let c = 0.5 * (fp * a - fm * b) - t;
+        let fmb = fm * b;
+        let c = 0.5 * fp.mul_add(a, -fmb) - t;
         let mut out = zeros();
-        out[0] = 0.5 * (fp * a + fm * b);
+        out[0] = 0.5 * fp.mul_add(a, fmb);
         for k in 1..n {
-            out[k] = v[k] + self.u[k] * c;
+            out[k] = self.u[k].mul_add(c, v[k]);
         }
         out
     }
@@ -278,8 +279,8 @@ impl<const N: usize> LaneNt<N> {
         }
         let h = std::f64::consts::FRAC_1_SQRT_2 * inv_eta;
         let (fp, fm) = (1.0 / self.ep, self.ep);
-        sink(std::array::from_fn(|c| h * fp * (r0[c] + um[c])));
-        sink(std::array::from_fn(|c| h * fm * (r0[c] - um[c])));
+        sink(crate::lanes::array(|c| h * fp * (r0[c] + um[c])));
+        sink(crate::lanes::array(|c| h * fm * (r0[c] - um[c])));
         if n <= 2 {
             return;
         }
@@ -300,7 +301,7 @@ impl<const N: usize> LaneNt<N> {
         for k in 2..n {
             let rk = m_row(k);
             let f = 2.0 * g[k] / gg;
-            sink(std::array::from_fn(|c| inv_eta * (rk[c] - f * gm[c])));
+            sink(crate::lanes::array(|c| inv_eta * (rk[c] - f * gm[c])));
         }
     }
 }
@@ -308,7 +309,7 @@ impl<const N: usize> LaneNt<N> {
 /// Adds lane `l` of `row` to `rows` unless it is zero there (a row of a constraint that lane
 /// does not have).
 pub(crate) fn push_lane<const C: usize>(rows: &mut RowStack<C>, row: &[F; C], l: usize) {
-    let r: [f64; C] = std::array::from_fn(|c| row[c].0[l]);
+    let r: [f64; C] = crate::lanes::array(|c| row[c].0[l]);
     if r.iter().any(|&x| x != 0.0) {
         rows.push(r);
     }
@@ -331,7 +332,7 @@ pub(crate) fn jordan_solve<const N: usize>(lambda: &V<N>, d: &V<N>, n: usize) ->
     let l0 = lambda[0];
     let mut l1d1 = F::zero();
     for k in 1..n {
-        l1d1 += lambda[k] * d[k];
+        l1d1 = lambda[k].mul_add(d[k], l1d1);
     }
     let u0 = (l0 * d[0] - l1d1) / det(lambda, n);
     let il0 = 1.0 / l0;
@@ -396,7 +397,7 @@ pub(crate) fn lane<const N: usize>(v: &V<N>, l: usize) -> SVector<f64, N> {
 /// A lane vector whose lane l is `lanes[l]` (unused lanes: `fill`).
 #[cfg(test)]
 pub(crate) fn from_lanes<const N: usize>(lanes: &[SVector<f64, N>], fill: SVector<f64, N>) -> V<N> {
-    std::array::from_fn(|k| F(std::array::from_fn(|l| lanes.get(l).unwrap_or(&fill)[k])))
+    crate::lanes::array(|k| F(crate::lanes::array(|l| lanes.get(l).unwrap_or(&fill)[k])))
 }
 
 #[cfg(test)]
@@ -522,7 +523,7 @@ mod tests {
         let (s, z) = pairs();
         let e = Vector4::new(1.0, 0.0, 0.0, 0.0);
         let (nt, _) = LaneNt::new(&from_lanes(&s, e), &from_lanes(&z, e), 4);
-        let m = |k: usize| -> [f64; 5] { std::array::from_fn(|c| ((k * 5 + c) as f64).sin()) };
+        let m = |k: usize| -> [f64; 5] { crate::lanes::array(|c| ((k * 5 + c) as f64).sin()) };
         let mut all = Vec::new();
         nt.inverse_rows(4, |k| m(k).map(F::splat), &mut |r| all.push(r));
         all.push([

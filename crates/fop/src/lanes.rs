@@ -4,18 +4,39 @@
 //! Contacts are processed [`W`] at a time: every per-contact quantity of a chunk is an [`F`],
 //! one `f64` per contact ("lane"), and a kernel is written as scalar arithmetic on `F`s. Each
 //! operation is a loop over the lanes that LLVM turns into one vector instruction when the
-//! kernel is compiled for AVX2 or AVX-512, and into SSE2 pairs otherwise.
+//! kernel is compiled for AVX2, and into SSE2 pairs otherwise.
 //!
-//! [`dispatch`] runs a kernel compiled for the best instruction set of the machine (x86-64-v4,
-//! -v3 or the baseline), chosen at run time by `pulp`; everything the kernel calls must be
-//! `#[inline(always)]` to be compiled for that set. No arithmetic is contracted into FMAs and
-//! square roots and divisions are IEEE-exact, so every instruction set gives bit-identical
-//! results — the tests compare the dispatched kernels with the baseline ones lane by lane.
+//! [`dispatch`] runs a kernel compiled for the best instruction set of the machine, chosen at
+//! run time: x86-64-v3 (AVX2 and FMA) or the baseline. There is no AVX-512 copy: with four
+//! lanes it would run the same 256-bit arithmetic, and each copy of the kernels costs compile
+//! time (eight-lane kernels are not built yet). Everything the kernel calls must be
+//! `#[inline(always)]` to be compiled for that set. Fused multiply–adds are written out
+//! ([`F::mul_add`]) and nothing else is contracted; a fused result, square roots and
+//! divisions are exactly rounded, so every instruction set gives bit-identical results — the
+//! tests compare the dispatched kernels with the baseline ones lane by lane. (The baseline
+//! has no FMA instruction: there `mul_add` calls the C library's `fma`, which is slow but
+//! exact; x86-64 machines without FMA are rare.)
+// The lane operations are explicit index loops, not iterator chains or `array::from_fn`
+// closures: inside the large inlined kernels LLVM inlines and vectorises these loops reliably.
+#![allow(clippy::needless_range_loop, clippy::assign_op_pattern)]
 
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
 /// Contacts per chunk.
 pub(crate) const W: usize = 4;
+
+/// `[f(0), f(1), …]`, as `std::array::from_fn`, but written as a plain loop so that it is
+/// always inlined into the kernels: in very large kernels LLVM stops inlining `from_fn`'s
+/// layers, which leaves their arithmetic to functions compiled for the baseline instruction
+/// set (a fused multiply–add there is a call).
+#[inline(always)]
+pub(crate) fn array<T: Copy + Default, const N: usize>(mut f: impl FnMut(usize) -> T) -> [T; N] {
+    let mut out = [T::default(); N];
+    for (k, o) in out.iter_mut().enumerate() {
+        *o = f(k);
+    }
+    out
+}
 
 /// One `f64` per lane.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -69,6 +90,24 @@ impl F {
         F(o)
     }
 
+    /// self·a + b lane by lane, with one rounding (a fused multiply–add: one instruction with
+    /// FMA, and the same bits on every instruction set, since the fused result is exactly
+    /// rounded wherever it is computed).
+    #[inline(always)]
+    pub fn mul_add(self, a: F, b: F) -> Self {
+        let mut o = self.0;
+        for l in 0..W {
+            o[l] = o[l].mul_add(a.0[l], b.0[l]);
+        }
+        F(o)
+    }
+
+    /// self − a·b lane by lane, fused as [`F::mul_add`].
+    #[inline(always)]
+    pub fn sub_mul(self, a: F, b: F) -> Self {
+        (-a).mul_add(b, self)
+    }
+
     /// Lane-wise square root.
     #[inline(always)]
     pub fn sqrt(self) -> Self {
@@ -90,40 +129,38 @@ impl F {
     /// Lanes where `self < b`.
     #[inline(always)]
     pub fn lt(self, b: F) -> Mask {
-        Mask(std::array::from_fn(|l| bits(self.0[l] < b.0[l])))
+        Mask(array(|l| bits(self.0[l] < b.0[l])))
     }
 
     /// Lanes where `self > b`.
     #[inline(always)]
     pub fn gt(self, b: F) -> Mask {
-        Mask(std::array::from_fn(|l| bits(self.0[l] > b.0[l])))
+        Mask(array(|l| bits(self.0[l] > b.0[l])))
     }
 
     /// Lanes where `self <= b`.
     #[inline(always)]
     pub fn le(self, b: F) -> Mask {
-        Mask(std::array::from_fn(|l| bits(self.0[l] <= b.0[l])))
+        Mask(array(|l| bits(self.0[l] <= b.0[l])))
     }
 
     /// Lanes that are NaN.
     #[inline(always)]
     pub fn is_nan(self) -> Mask {
-        Mask(std::array::from_fn(|l| bits(self.0[l].is_nan())))
+        Mask(array(|l| bits(self.0[l].is_nan())))
     }
 
     /// Lanes that are neither infinite nor NaN.
     #[inline(always)]
     pub fn is_finite(self) -> Mask {
-        Mask(std::array::from_fn(|l| {
-            bits(self.0[l].abs() < f64::INFINITY)
-        }))
+        Mask(array(|l| bits(self.0[l].abs() < f64::INFINITY)))
     }
 
     /// `a` where `m`, else `b`.
     #[inline(always)]
     pub fn select(m: Mask, a: F, b: F) -> Self {
         // A bitwise blend: the same result as choosing lane by lane, as vector instructions.
-        F(std::array::from_fn(|l| {
+        F(array(|l| {
             let k = m.0[l];
             f64::from_bits((a.0[l].to_bits() & k) | (b.0[l].to_bits() & !k))
         }))
@@ -165,7 +202,7 @@ impl Mask {
     /// The first `n` lanes set.
     #[inline(always)]
     pub fn first(n: usize) -> Mask {
-        Mask(std::array::from_fn(|l| bits(l < n)))
+        Mask(array(|l| bits(l < n)))
     }
 
     /// Whether lane `l` is set.
@@ -183,15 +220,13 @@ impl Mask {
     /// 1.0 where set, 0.0 elsewhere.
     #[inline(always)]
     pub fn ones(self) -> F {
-        F(std::array::from_fn(|l| {
-            f64::from_bits(self.0[l] & 1.0f64.to_bits())
-        }))
+        F(array(|l| f64::from_bits(self.0[l] & 1.0f64.to_bits())))
     }
 
     /// Lane-wise and.
     #[inline(always)]
     pub fn and(self, b: Mask) -> Mask {
-        Mask(std::array::from_fn(|l| self.0[l] & b.0[l]))
+        Mask(array(|l| self.0[l] & b.0[l]))
     }
 
     /// Lane-wise not.
@@ -203,7 +238,7 @@ impl Mask {
     /// Lane-wise or.
     #[inline(always)]
     pub fn or(self, b: Mask) -> Mask {
-        Mask(std::array::from_fn(|l| self.0[l] | b.0[l]))
+        Mask(array(|l| self.0[l] | b.0[l]))
     }
 
     /// Whether any of the first `n` lanes is set.
@@ -225,21 +260,33 @@ macro_rules! lane_op {
             type Output = F;
             #[inline(always)]
             fn $f(self, b: F) -> F {
-                F(std::array::from_fn(|l| self.0[l] $op b.0[l]))
+                let mut o = self.0;
+                for l in 0..W {
+                    o[l] = o[l] $op b.0[l];
+                }
+                F(o)
             }
         }
         impl $tr<f64> for F {
             type Output = F;
             #[inline(always)]
             fn $f(self, b: f64) -> F {
-                F(std::array::from_fn(|l| self.0[l] $op b))
+                let mut o = self.0;
+                for l in 0..W {
+                    o[l] = o[l] $op b;
+                }
+                F(o)
             }
         }
         impl $tr<F> for f64 {
             type Output = F;
             #[inline(always)]
             fn $f(self, b: F) -> F {
-                F(std::array::from_fn(|l| self $op b.0[l]))
+                let mut o = b.0;
+                for l in 0..W {
+                    o[l] = self $op o[l];
+                }
+                F(o)
             }
         }
         impl $atr for F {
@@ -269,7 +316,11 @@ impl Div for F {
     type Output = F;
     #[inline(always)]
     fn div(self, b: F) -> F {
-        F(std::array::from_fn(|l| self.0[l] / b.0[l]))
+        let mut o = self.0;
+        for l in 0..W {
+            o[l] /= b.0[l];
+        }
+        F(o)
     }
 }
 
@@ -277,7 +328,11 @@ impl Div<f64> for F {
     type Output = F;
     #[inline(always)]
     fn div(self, b: f64) -> F {
-        F(std::array::from_fn(|l| self.0[l] / b))
+        let mut o = self.0;
+        for l in 0..W {
+            o[l] /= b;
+        }
+        F(o)
     }
 }
 
@@ -285,7 +340,11 @@ impl Div<F> for f64 {
     type Output = F;
     #[inline(always)]
     fn div(self, b: F) -> F {
-        F(std::array::from_fn(|l| self / b.0[l]))
+        let mut o = b.0;
+        for l in 0..W {
+            o[l] = self / o[l];
+        }
+        F(o)
     }
 }
 
@@ -293,7 +352,11 @@ impl Neg for F {
     type Output = F;
     #[inline(always)]
     fn neg(self) -> F {
-        F(std::array::from_fn(|l| -self.0[l]))
+        let mut o = self.0;
+        for x in o.iter_mut() {
+            *x = -*x;
+        }
+        F(o)
     }
 }
 
@@ -330,24 +393,40 @@ impl<K: Kernel> pulp::WithSimd for Dispatched<K> {
 
 /// The instruction set kernels run with, detected once.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Isa(pulp::Arch);
+pub(crate) enum Isa {
+    /// x86-64-v3: AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    V3(pulp::x86::V3),
+    /// The target's baseline (SSE2 on x86-64).
+    Baseline,
+}
 
 impl Isa {
     /// The best instruction set of this machine.
     pub fn detect() -> Self {
-        Isa(pulp::Arch::new())
+        #[cfg(target_arch = "x86_64")]
+        if let Some(v3) = pulp::x86::V3::try_new() {
+            return Isa::V3(v3);
+        }
+        Isa::Baseline
     }
 
     /// The baseline instruction set (for the tests that compare against it).
     #[cfg(test)]
     pub fn baseline() -> Self {
-        Isa(pulp::Arch::Scalar)
+        Isa::Baseline
     }
 
     /// Runs `k` compiled for this instruction set.
     #[inline(always)]
     pub fn run<K: Kernel>(self, k: K) -> K::Output {
-        self.0.dispatch(Dispatched(k))
+        match self {
+            // The trait's vectorize (the inherent one takes closures): `Dispatched` runs the
+            // kernel inside pulp's function compiled with the x86-64-v3 target features.
+            #[cfg(target_arch = "x86_64")]
+            Isa::V3(v3) => pulp::Simd::vectorize(v3, Dispatched(k)),
+            Isa::Baseline => k.run(),
+        }
     }
 }
 
@@ -386,13 +465,7 @@ mod tests {
     #[test]
     fn every_instruction_set_gives_the_baseline_bits() {
         let data: Vec<[F; 3]> = (0..50)
-            .map(|i| {
-                std::array::from_fn(|k| {
-                    F(std::array::from_fn(|l| {
-                        ((i * 7 + k * 3 + l) as f64 * 0.37).sin() * 10.0
-                    }))
-                })
-            })
+            .map(|i| array(|k| F(array(|l| ((i * 7 + k * 3 + l) as f64 * 0.37).sin() * 10.0))))
             .collect();
         let best = Isa::detect().run(Norms(&data));
         let base = Isa::baseline().run(Norms(&data));

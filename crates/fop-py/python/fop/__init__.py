@@ -92,12 +92,18 @@ def solve_arrays(
     tangents: Any = None,
     max_newton_steps: int = 200,
     threads: Optional[int] = None,
+    torsion: Any = None,
+    max_normal: Any = None,
+    min_normal: Any = None,
 ) -> Dict[str, Any]:
-    """Solves N grasps of M point contacts given as arrays: the grasp-planner path.
+    """Solves N grasps of M contacts given as arrays: the grasp-planner path.
 
     ``positions`` (N, M, 3) and ``normals`` (N, M, 3) per contact (global frame, normals
     pointing into the object), ``mu`` (N, M) or one number for every contact, ``wrenches``
-    (N, 6), optional ``tangents`` (N, M, 3) (the local x axes; default chosen by fop). Every
+    (N, 6), optional ``tangents`` (N, M, 3) (the local x axes; default chosen by fop).
+    Optional (N, M) arrays give every contact model: ``torsion`` (the soft-contact torsion
+    coefficient γ), ``max_normal`` and ``min_normal`` (bounds on the normal force), NaN
+    meaning none for that contact (a point contact, no bound). Every
     problem is solved cold with the given objective and tolerances, across ``threads``
     workers (None: all cores) with the GIL released; nothing is made per problem in Python.
 
@@ -107,7 +113,8 @@ def solve_arrays(
       rejected; ``code`` (N,) uint8: index into :data:`STATUS_NAMES`;
     - ``value``, ``lower_bound`` (N,): the certified bracket (NaN for "error");
     - ``forces`` (N, M, 3): local (f_x, f_y, f_z) per contact, NaN unless the forces hold the
-      object;
+      object; (N, M, 4) when ``torsion`` is given, the torsional moment last (0 for point
+      contacts);
     - ``dual`` (N, 6): the dual vector (the certificate's v when infeasible);
     - ``newton_steps`` (N,) uint32;
     - ``errors``: a list of ``(index, message)`` for the "error" problems (empty if none).
@@ -139,12 +146,23 @@ def solve_arrays(
         tan = _real_array(tangents, "tangents", 3, f"({n}, {m}, 3)")
         if tan.shape != (n, m, 3):
             raise ValueError(f"tangents: expected shape ({n}, {m}, 3), got shape {tan.shape}")
+    def per_contact(a, name):
+        if a is None:
+            return None
+        a = _real_array(a, name, 2, f"({n}, {m})")
+        if a.shape != (n, m):
+            raise ValueError(f"{name}: expected shape ({n}, {m}), got shape {a.shape}")
+        return a
+
     out = _fop._solve_arrays(
         pos,
         nor,
         mu_arr,
         w,
         tan,
+        per_contact(torsion, "torsion"),
+        per_contact(max_normal, "max_normal"),
+        per_contact(min_normal, "min_normal"),
         objective,
         rel_tol,
         abs_tol,

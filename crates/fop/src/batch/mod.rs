@@ -60,7 +60,7 @@ pub struct BatchSolver {
     #[cfg(feature = "parallel")]
     pool: Option<rayon::ThreadPool>,
     /// Idle workspaces, kept between batches so that a second batch allocates nothing.
-    idle: Mutex<Vec<Workspace>>,
+    idle: Mutex<Vec<BatchWorker>>,
     /// Problems go through the problem-per-lane engine where it takes them.
     lanes: bool,
 }
@@ -147,31 +147,13 @@ impl BatchSolver {
         F: Fn(usize, &mut Problem) + Sync,
         W: Fn(usize, Result<&Solution, &SetupError>, &mut O) + Sync,
     {
-        let lanes = self.lanes && self.settings.method != Method::Barrier;
         let run = |start: usize, chunk: &mut [O]| {
             let mut ws = self.take();
-            for k in 0..chunk.len() {
-                let i = start + k;
-                fill(i, &mut ws.problem);
-                let taken = if lanes {
-                    ws.lanes_take(i, &self.settings, &mut |j, sol| {
-                        write(j, Ok(sol), &mut chunk[j - start])
-                    })
-                } else {
-                    Ok(false)
-                };
-                match taken {
-                    Ok(true) => {}
-                    Ok(false) => match ws.solver.load(&ws.problem) {
-                        Ok(()) => write(i, Ok(ws.solver.solve_cold()), &mut chunk[k]),
-                        Err(e) => write(i, Err(&e), &mut chunk[k]),
-                    },
-                    Err(e) => write(i, Err(&e), &mut chunk[k]),
-                }
-            }
-            for (_, engine) in ws.engines.iter_mut() {
-                engine.drain(&mut |j, sol| write(j, Ok(sol), &mut chunk[j - start]));
-            }
+            ws.solve_with(
+                chunk,
+                |k, p| fill(start + k, p),
+                |k, r, o| write(start + k, r, o),
+            );
             self.give(ws);
         };
         #[cfg(feature = "parallel")]
@@ -196,33 +178,87 @@ impl BatchSolver {
 
 impl BatchSolver {
     /// An idle workspace, or a new one.
-    fn take(&self) -> Workspace {
+    fn take(&self) -> BatchWorker {
         let idle = self.idle.lock().ok().and_then(|mut v| v.pop());
-        idle.unwrap_or_else(|| Workspace::new(self.settings))
+        idle.unwrap_or_else(|| BatchWorker::with_valid(self.settings).lanes(self.lanes))
     }
 
     /// Returns a workspace for the next chunk or batch.
-    fn give(&self, ws: Workspace) {
+    fn give(&self, ws: BatchWorker) {
         if let Ok(mut v) = self.idle.lock() {
             v.push(ws);
         }
     }
 }
 
-/// One worker's reused solver, problem buffer and lane engines.
-struct Workspace {
+/// The batch path on the calling thread: one worker's lane engines (one per shape seen),
+/// reused solver and problem buffer. [`BatchSolver`] runs one per thread; a caller with
+/// workers of its own (`fop solve`) keeps one in each.
+pub struct BatchWorker {
+    settings: Settings,
+    /// Problems go through the lanes where they take them (see [`BatchSolver::lanes`]).
+    lanes: bool,
     solver: Solver,
     problem: Problem,
     /// One engine per shape seen.
     engines: Vec<(Shape, Lanes)>,
 }
 
-impl Workspace {
-    fn new(settings: Settings) -> Self {
+impl BatchWorker {
+    /// A worker solving every problem with `settings`, cold (the problems are independent).
+    pub fn new(settings: Settings) -> Result<Self, SetupError> {
+        settings.validate()?;
+        Ok(Self::with_valid(settings))
+    }
+
+    fn with_valid(settings: Settings) -> Self {
+        let settings = Settings {
+            warm_start: false,
+            ..settings
+        };
         Self {
+            settings,
+            lanes: settings.method != Method::Barrier,
             solver: Solver::with_settings(settings).expect("settings were validated"),
             problem: Problem::default(),
             engines: Vec::new(),
+        }
+    }
+
+    /// Whether problems go through the problem-per-lane engine (default: on, except with
+    /// [`Method::Barrier`]); see [`BatchSolver::lanes`].
+    pub fn lanes(mut self, on: bool) -> Self {
+        self.lanes = on && self.settings.method != Method::Barrier;
+        self
+    }
+
+    /// [`BatchSolver::solve_with`] on this thread: `out.len()` problems, problem i written
+    /// by `fill(i, buffer)`, its answer passed to `write(i, answer, &mut out[i])`. The lanes
+    /// finish problems out of order, so `write` is called in any order, once per problem.
+    pub fn solve_with<O, F, W>(&mut self, out: &mut [O], mut fill: F, mut write: W)
+    where
+        F: FnMut(usize, &mut Problem),
+        W: FnMut(usize, Result<&Solution, &SetupError>, &mut O),
+    {
+        for i in 0..out.len() {
+            fill(i, &mut self.problem);
+            let taken = if self.lanes {
+                let settings = self.settings;
+                self.lanes_take(i, &settings, &mut |j, sol| write(j, Ok(sol), &mut out[j]))
+            } else {
+                Ok(false)
+            };
+            match taken {
+                Ok(true) => {}
+                Ok(false) => match self.solver.load(&self.problem) {
+                    Ok(()) => write(i, Ok(self.solver.solve_cold()), &mut out[i]),
+                    Err(e) => write(i, Err(&e), &mut out[i]),
+                },
+                Err(e) => write(i, Err(&e), &mut out[i]),
+            }
+        }
+        for (_, engine) in self.engines.iter_mut() {
+            engine.drain(&mut |j, sol| write(j, Ok(sol), &mut out[j]));
         }
     }
 

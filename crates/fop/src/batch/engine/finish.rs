@@ -73,6 +73,7 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
     /// Certified stops of every lane in `live` at the current iterate, and stops for lanes out
     /// of budget or whose factorisation failed; ended lanes' answers go to `done`. Returns the
     /// lanes that iterate on.
+    #[inline(always)]
     pub(super) fn certify(
         &mut self,
         live: Mask,
@@ -190,6 +191,7 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
     }
 
     /// Stops the lanes in `mask` with `status` after the iterate they have reached.
+    #[inline(always)]
     pub(super) fn stop(
         &mut self,
         mask: Mask,
@@ -315,7 +317,7 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
         }
         let scale = lane.scale;
         for i in 0..self.m {
-            let f: [f64; D] = std::array::from_fn(|j| {
+            let f: [f64; D] = crate::lanes::array(|j| {
                 if out.feasible {
                     self.forces[i][j].0[l] * scale
                 } else {
@@ -336,17 +338,8 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
     /// slacks s/τ, moved onto the equilibrium by the correction smallest in the current
     /// Nesterov–Todd metric (or, once that stops helping, the least-norm one), then into the
     /// bounds and cones. The lanes whose point holds the object, and its objective value.
-    pub(super) fn primal_point(&mut self, want: Mask) -> (Mask, F) {
-        let isa = self.isa;
-        isa.run_fn(
-            #[inline(always)]
-            || self.primal_point_lanes(want),
-        )
-    }
-
-    /// [`LaneEngine::primal_point`]'s body, compiled for the kernels' instruction set.
     #[inline(always)]
-    fn primal_point_lanes(&mut self, want: Mask) -> (Mask, F) {
+    pub(super) fn primal_point(&mut self, want: Mask) -> (Mask, F) {
         let k = 1.0 / self.g.tau;
         for (ch, f) in self.chunks.iter().zip(self.forces.iter_mut()) {
             let s = ch.slack_forces(k);
@@ -378,15 +371,6 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
                 rn.0[l] = norm;
                 small.set(l, norm <= CERTIFY_RESIDUAL * (1.0 + K::force_scale(val)));
             }
-            if super::tracing() {
-                eprintln!(
-                    "   point: active {} rn {:.3e} value {:.9e} small {}",
-                    active.lane(0),
-                    rn.0[0],
-                    now.0[0],
-                    small.lane(0)
-                );
-            }
             let newly = active.and(small);
             holds = holds.or(newly);
             value = F::select(newly, now, value);
@@ -396,16 +380,16 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
             }
             metric = metric.and(rn.lt(last));
             last = rn;
-            let minus_r: [F; 6] = std::array::from_fn(|q| -r[q]);
+            let minus_r: [F; 6] = crate::lanes::array(|q| -r[q]);
             let (ds, dy, finite) =
                 self.factor
                     .solve(&[F::zero(); 6], F::zero(), F::zero(), &minus_r, shared);
             let by_metric = active.and(metric).and(self.factor.ok).and(finite);
             let least = active.and(by_metric.not());
-            let lr: [F; 6] = std::array::from_fn(|a| {
+            let lr: [F; 6] = crate::lanes::array(|a| {
                 let mut s = self.gram_inv[a][0] * r[0];
                 for b in 1..6 {
-                    s += self.gram_inv[a][b] * r[b];
+                    s = self.gram_inv[a][b].mul_add(r[b], s);
                 }
                 s
             });
@@ -421,7 +405,7 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
                     for j in 0..D {
                         let mut t = a[0][j] * lr[0];
                         for q in 1..6 {
-                            t += a[q][j] * lr[q];
+                            t = a[q][j].mul_add(lr[q], t);
                         }
                         f[j] -= F::select(least, t, F::zero());
                     }
@@ -472,7 +456,7 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
             }
             let mut n2 = f[0] * f[0];
             for j in 1..D {
-                n2 += f[j] * f[j];
+                n2 = f[j].mul_add(f[j], n2);
             }
             let n = n2.sqrt();
             max_norm = max_norm.max(n);
@@ -483,7 +467,7 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
             for q in 0..6 {
                 let mut s = a[q][0] * f[0];
                 for j in 1..D {
-                    s += a[q][j] * f[j];
+                    s = a[q][j].mul_add(f[j], s);
                 }
                 r[q] += s;
             }

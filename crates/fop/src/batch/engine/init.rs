@@ -14,21 +14,18 @@ use super::{LaneCone, LaneEngine, LaneKernel};
 impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngine<K, C, Ch, D> {
     /// Sets the initial point of the lanes in `new`; returns the lanes whose least-squares
     /// systems could not be solved.
+    #[inline(always)]
     pub(super) fn initial(&mut self, new: Mask) -> Mask {
-        let isa = self.isa;
         let shared = K::EPIGRAPH_SHARED;
         let mut sums = LaneReduced::zero();
         let mut singular = Mask::default();
         let chunks = &mut self.chunks;
-        isa.run_fn(
-            #[inline(always)]
-            || {
-                for ch in chunks.iter_mut() {
-                    ch.set_act(new);
-                    singular = singular.or(ch.init_factor(&mut sums));
-                }
-            },
-        );
+        {
+            for ch in chunks.iter_mut() {
+                ch.set_act(new);
+                singular = singular.or(ch.init_factor(&mut sums));
+            }
+        };
         let (mut factor, redo) = LaneFactor::formed(&sums, shared, new.and(singular.not()));
         for l in lanes(redo) {
             factor.fix_lane(l, &sums, shared, &self.chunks);
@@ -37,16 +34,13 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
         for primal in [true, false] {
             let mut rhs = LaneRhs::zero();
             let chunks = &mut self.chunks;
-            isa.run_fn(
-                #[inline(always)]
-                || {
-                    for ch in chunks.iter_mut() {
-                        ch.init_forward(primal, &mut rhs);
-                    }
-                },
-            );
+            {
+                for ch in chunks.iter_mut() {
+                    ch.init_forward(primal, &mut rhs);
+                }
+            };
             let (q1s, q2): (F, [F; 6]) = match (primal, shared) {
-                (true, _) => (F::zero(), std::array::from_fn(|r| -self.w[r])),
+                (true, _) => (F::zero(), crate::lanes::array(|r| -self.w[r])),
                 (false, true) => (F::splat(1.0), [F::zero(); 6]),
                 (false, false) => (F::zero(), [F::zero(); 6]),
             };
@@ -54,19 +48,16 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
             failed = failed.or(new.and(finite.not()));
             let mut violation = F::splat(f64::NEG_INFINITY);
             let chunks = &mut self.chunks;
-            isa.run_fn(
-                #[inline(always)]
-                || {
-                    for ch in chunks.iter_mut() {
-                        violation = violation.max(ch.init_take(primal, ds, &dy, new));
-                    }
-                },
-            );
+            {
+                for ch in chunks.iter_mut() {
+                    violation = violation.max(ch.init_take(primal, ds, &dy, new));
+                }
+            };
             if primal {
                 self.g.sigma = F::select(new, ds, self.g.sigma);
             } else {
-                for r in 0..6 {
-                    self.g.y[r] = F::select(new, -dy[r], self.g.y[r]);
+                for (y, d) in self.g.y.iter_mut().zip(dy) {
+                    *y = F::select(new, -d, *y);
                 }
             }
             // Shift every cone so that its smallest eigenvalue is at least one.

@@ -245,7 +245,7 @@ impl<K: Form, C: DualCone<D>, const D: usize, const NO: usize> LaneKernel<K, C, 
         acc.factored = acc.factored.and(singular.not());
         forward_constant::<K, D, NO>(self, &mut acc.rhs1);
         self.set_predictor_rhs::<K>();
-        let q1 = std::array::from_fn(|j| -self.rx[j]);
+        let q1 = crate::lanes::array(|j| -self.rx[j]);
         let q1u = -self.rxu;
         self.forward::<K, STEP>(&q1, q1u, &mut acc.rhs2);
         self.act = live;
@@ -325,7 +325,7 @@ impl<K: Form, C: DualCone<D>, const D: usize, const NO: usize> LaneKernel<K, C, 
     fn init_take(&mut self, primal: bool, ds: F, dy: &[F; 6], new: Mask) -> F {
         Chunk::back::<K, STEP>(self, ds, dy);
         let pick = |old: F, dz: F| F::select(new, -dz, old);
-        let fric: [F; D] = std::array::from_fn(|k| {
+        let fric: [F; D] = crate::lanes::array(|k| {
             let old = if primal {
                 self.fric.s[k]
             } else {
@@ -333,12 +333,12 @@ impl<K: Form, C: DualCone<D>, const D: usize, const NO: usize> LaneKernel<K, C, 
             };
             pick(old, self.fric.dz[k])
         });
-        let obj: [F; NO] = std::array::from_fn(|k| {
+        let obj: [F; NO] = crate::lanes::array(|k| {
             let old = if primal { self.obj.s[k] } else { self.obj.z[k] };
             pick(old, self.obj.dz[k])
         });
         if primal {
-            self.x = std::array::from_fn(|k| F::select(new, self.sol.dx[k], self.x[k]));
+            self.x = crate::lanes::array(|k| F::select(new, self.sol.dx[k], self.x[k]));
             self.xu = F::select(new, self.sol.du, self.xu);
             self.fric.s = fric;
             if K::OBJECTIVE_CONE {

@@ -85,9 +85,6 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
             }
         }
         let Some(gram_inv) = full_rank_inverse(&gram) else {
-            if super::tracing() {
-                eprintln!("elsewhere: rank");
-            }
             return Ok(Loaded::Elsewhere);
         };
         let pre = row_transform(&centroid, length);
@@ -96,9 +93,6 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
         if w_rows.norm() == 0.0 && !min_bounds {
             // Nothing to resist: the one-problem path answers zero forces with zero dual.
             return Ok(Loaded::Elsewhere);
-        }
-        if super::tracing() {
-            eprintln!("lane: m {m}");
         }
         let mut s = w_rows.norm().max(bound_scale);
         if !(s > 0.0 && s.is_finite()) {
@@ -199,7 +193,7 @@ fn full_rank_inverse(g: &Matrix6<f64>) -> Option<Matrix6<f64>> {
         order.swap(k, at);
         let p = order[k];
         let d = a[(p, p)];
-        if !(d > LANE_RANK_PIVOT * top) {
+        if d.is_nan() || d <= LANE_RANK_PIVOT * top {
             return None;
         }
         for &i in &order[k + 1..] {

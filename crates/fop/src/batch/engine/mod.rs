@@ -51,12 +51,6 @@ use crate::solution::Solution;
 use crate::solver::pd::{DualCone, Form, Rules};
 use reduced::LaneFactor;
 
-/// Debug tracing (temporary).
-pub(crate) fn tracing() -> bool {
-    static T: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *T.get_or_init(|| std::env::var_os("FOP_LANES_TRACE").is_some())
-}
-
 /// The embedding's global variables, lane by lane (see `solver/pd/vars.rs`).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Globals {

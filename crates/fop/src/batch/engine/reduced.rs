@@ -61,7 +61,7 @@ impl LaneFactor {
             };
             let mut d = m(j, j);
             for k in 0..j {
-                d -= rows[j][k] * rows[j][k];
+                d = d.sub_mul(rows[j][k], rows[j][k]);
             }
             // A NaN pivot fails too.
             good = good.and(d.gt(F::zero()));
@@ -74,7 +74,7 @@ impl LaneFactor {
             for i in j + 1..6 {
                 let mut s = m(i, j);
                 for k in 0..j {
-                    s -= rows[i][k] * rows[j][k];
+                    s = s.sub_mul(rows[i][k], rows[j][k]);
                 }
                 rows[i][j] = s * inv;
             }
@@ -150,25 +150,25 @@ impl LaneFactor {
     ) -> (F, [F; 6], Mask) {
         let b1 = b_s - zrho;
         let k = b1 / self.s11;
-        let mut x: [F; 6] = std::array::from_fn(|r| (yrho[r] - b_p[r]) - self.s21[r] * k);
+        let mut x: [F; 6] = crate::lanes::array(|r| (yrho[r] - b_p[r]) - self.s21[r] * k);
         for i in 0..6 {
             let mut s = x[i];
             for k in 0..i {
-                s -= self.rows[i][k] * x[k];
+                s = s.sub_mul(self.rows[i][k], x[k]);
             }
             x[i] = s * self.inv_diag[i];
         }
         for i in (0..6).rev() {
             let mut s = x[i];
             for k in i + 1..6 {
-                s -= self.rows[k][i] * x[k];
+                s = s.sub_mul(self.rows[k][i], x[k]);
             }
             x[i] = s * self.inv_diag[i];
         }
         let ds = if shared {
             let mut t = b1;
             for r in 0..6 {
-                t += self.s21[r] * x[r];
+                t = self.s21[r].mul_add(x[r], t);
             }
             t / self.s11
         } else {

@@ -61,6 +61,17 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
     /// their initial point); the answer of every lane that ends goes to `done` with the
     /// caller's index, and the lane is empty again.
     pub fn step(&mut self, done: &mut dyn FnMut(usize, &Solution)) {
+        let isa = self.isa;
+        isa.run_fn(
+            #[inline(always)]
+            || self.step_lanes(done),
+        )
+    }
+
+    /// [`LaneEngine::step`]'s body, compiled for the kernels' instruction set (everything it
+    /// calls that computes with lane vectors is `#[inline(always)]`).
+    #[inline(always)]
+    fn step_lanes(&mut self, done: &mut dyn FnMut(usize, &Solution)) {
         let mut fresh = Mask::default();
         for (l, lane) in self.lanes.iter().enumerate() {
             fresh.set(l, lane.index.is_some() && lane.fresh);
@@ -101,22 +112,6 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
             factor.fix_lane(l, &pre.reduced, shared, &self.chunks);
         }
         self.factor = factor;
-        if super::tracing() {
-            eprintln!(
-                "it {} tau {:.3e} kappa {:.3e} mu {:.3e} pobj {:.6e} gap {:.3e} best {:.9e} scaled {} factored {} factor {} refine {}",
-                self.lanes[0].run_iterations,
-                self.g.tau.0[0],
-                self.g.kappa.0[0],
-                res.mu.0[0],
-                res.pobj.0[0],
-                res.gap.0[0],
-                self.lanes[0].best_bound,
-                pre.scaled.lane(0),
-                pre.factored.lane(0),
-                self.factor.ok.lane(0),
-                self.lanes[0].refine
-            );
-        }
         let running = self.certify(live, &res, &pre.dual, done);
         if !running.any(W) {
             return;
@@ -133,14 +128,6 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
         for l in lanes(running) {
             self.lanes[l].pending = if failed.lane(l) { 0.0 } else { alpha.0[l] };
         }
-        if super::tracing() {
-            eprintln!(
-                "   alpha {:.3e} failed {} short {}",
-                alpha.0[0],
-                failed.lane(0),
-                short.lane(0)
-            );
-        }
         let stopped = failed.or(short);
         if stopped.any(W) {
             // The one-problem engine takes a too-short step before it stops.
@@ -150,6 +137,7 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
     }
 
     /// Moves every running lane by its pending step (and clears it).
+    #[inline(always)]
     pub(super) fn take_pending(&mut self) {
         let mut alpha = F::zero();
         for (l, lane) in self.lanes.iter_mut().enumerate() {
@@ -169,20 +157,18 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
             }
             m
         };
-        self.isa.run_fn(
-            #[inline(always)]
-            || {
-                for ch in chunks.iter_mut() {
-                    ch.set_act(live);
-                    ch.update(alpha);
-                }
-            },
-        );
+        {
+            for ch in chunks.iter_mut() {
+                ch.set_act(live);
+                ch.update(alpha);
+            }
+        };
     }
 
     /// The `prepare` walk over every lane in `live`: pending steps, residuals, dual parts,
     /// scalings, block factors and the forward solves of the constant and predictor
     /// right-hand sides.
+    #[inline(always)]
     fn prepare(&mut self, live: Mask) -> Prepared {
         let mut alpha = F::zero();
         for (l, lane) in self.lanes.iter_mut().enumerate() {
@@ -205,14 +191,11 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
         };
         let inv_tau = 1.0 / self.g.tau;
         let (chunks, cones, bounds) = (&mut self.chunks, &self.cones, &self.bounds);
-        self.isa.run_fn(
-            #[inline(always)]
-            || {
-                for (i, ch) in chunks.iter_mut().enumerate() {
-                    ch.prepare(alpha, &lg, inv_tau, &cones[i], &bounds[i], &mut acc);
-                }
-            },
-        );
+        {
+            for (i, ch) in chunks.iter_mut().enumerate() {
+                ch.prepare(alpha, &lg, inv_tau, &cones[i], &bounds[i], &mut acc);
+            }
+        };
         acc
     }
 
@@ -220,7 +203,7 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
     #[inline(always)]
     fn residuals(&self, acc: &ResidualSums) -> LaneResiduals {
         let g = &self.g;
-        let ry = std::array::from_fn(|r| -acc.af[r] - self.w[r] * g.tau);
+        let ry = crate::lanes::array(|r| -acc.af[r] - self.w[r] * g.tau);
         let (rx_sigma, cx) = if K::EPIGRAPH_SHARED {
             (g.tau - acc.mtz_sigma, g.sigma)
         } else {
@@ -245,10 +228,11 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
     /// One predictor–corrector iteration of the lanes in `run` from the factors and forward
     /// solves `prepare` made: each lane's step length, and the lanes whose iteration failed
     /// (their iterates did not move).
+    #[inline(always)]
     fn iteration(&mut self, run: Mask, pre: &Prepared, res: &LaneResiduals) -> (F, Mask) {
         let shared = K::EPIGRAPH_SHARED;
         let (tau, kappa) = (self.g.tau, self.g.kappa);
-        let minus_w: [F; 6] = std::array::from_fn(|r| -self.w[r]);
+        let minus_w: [F; 6] = crate::lanes::array(|r| -self.w[r]);
         let shared_c = F::splat(if shared { -1.0 } else { 0.0 });
         let refine = self.refining(run);
         let ((s1, y1, c1, ok1), (s2, y2, c2, ok2)) = if refine.any(W) {
@@ -281,15 +265,12 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
         let eta = 1.0 - sigma;
         let mut rhs = LaneRhs::zero();
         let chunks = &mut self.chunks;
-        self.isa.run_fn(
-            #[inline(always)]
-            || {
-                for ch in chunks.iter_mut() {
-                    ch.correct(eta, sm, &mut rhs);
-                }
-            },
-        );
-        let ry_eta: [F; 6] = std::array::from_fn(|r| res.ry[r] * eta);
+        {
+            for ch in chunks.iter_mut() {
+                ch.correct(eta, sm, &mut rhs);
+            }
+        };
+        let ry_eta: [F; 6] = crate::lanes::array(|r| res.ry[r] * eta);
         let (s3, y3, c3, ok3) =
             self.finish_solve::<false>(run, refine, &rhs, -(eta * res.rx_sigma), &ry_eta);
         failed = failed.or(run.and(ok3.not()));
@@ -315,6 +296,7 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
     }
 
     /// The lanes of `run` in their last iterations, whose solves are refined.
+    #[inline(always)]
     fn refining(&self, run: Mask) -> Mask {
         let mut m = Mask::default();
         for l in lanes(run) {
@@ -356,22 +338,21 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
 
     /// The `step` walk: the current solve plus dτ times the constant one, every cone's ds and
     /// each lane's longest step keeping its cones inside.
+    #[inline(always)]
     fn step_walk(&mut self, dtau: F, affine: bool) -> F {
         let mut alpha = F::splat(f64::INFINITY);
         let chunks = &mut self.chunks;
-        self.isa.run_fn(
-            #[inline(always)]
-            || {
-                for ch in chunks.iter_mut() {
-                    alpha = alpha.min(ch.step(dtau, affine));
-                }
-            },
-        );
+        {
+            for ch in chunks.iter_mut() {
+                alpha = alpha.min(ch.step(dtau, affine));
+            }
+        };
         alpha
     }
 
     /// The constant solve and the predictor's, unrefined: both reduced solves, then one walk
     /// for both back substitutions.
+    #[inline(always)]
     fn solve_pair(
         &mut self,
         rhs1: &LaneRhs,
@@ -398,14 +379,11 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
         );
         let mut sums = (BackSums::default(), BackSums::default());
         let chunks = &mut self.chunks;
-        self.isa.run_fn(
-            #[inline(always)]
-            || {
-                for ch in chunks.iter_mut() {
-                    ch.back_pair((ds1, &dy1), (ds2, &dy2), &mut sums);
-                }
-            },
-        );
+        {
+            for ch in chunks.iter_mut() {
+                ch.back_pair((ds1, &dy1), (ds2, &dy2), &mut sums);
+            }
+        };
         (
             (ds1, dy1, sums.0.into(), ok1),
             (ds2, dy2, sums.1.into(), ok2),
@@ -415,6 +393,7 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
     /// Finishes the constant solve (`C`) or the step's, whose forward sums are `rhs` and
     /// whose global parts are `q1s` and `q2`: the reduced solve, the back substitution and,
     /// for the lanes in `refine`, iterative refinement.
+    #[inline(always)]
     fn finish_solve<const CT: bool>(
         &mut self,
         run: Mask,
@@ -424,20 +403,16 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
         q2: &[F; 6],
     ) -> Solved {
         let shared = K::EPIGRAPH_SHARED;
-        let isa = self.isa;
         let (mut ds, mut dy, mut ok) =
             self.factor
                 .solve(&rhs.yrho, rhs.zrho, rhs.shared + q1s, q2, shared);
         let mut back_sums = BackSums::default();
         let chunks = &mut self.chunks;
-        isa.run_fn(
-            #[inline(always)]
-            || {
-                for ch in chunks.iter_mut() {
-                    ch.back::<CT>(ds, &dy, &mut back_sums);
-                }
-            },
-        );
+        {
+            for ch in chunks.iter_mut() {
+                ch.back::<CT>(ds, &dy, &mut back_sums);
+            }
+        };
         let refine = refine.and(run);
         if !refine.any(W) {
             return (ds, dy, back_sums.into(), ok);
@@ -465,14 +440,11 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
             }
             let mut sums = RefineSums::default();
             let chunks = &mut self.chunks;
-            isa.run_fn(
-                #[inline(always)]
-                || {
-                    for ch in chunks.iter_mut() {
-                        ch.refine_residual::<CT>(ds, &dy, first, live, &mut sums);
-                    }
-                },
-            );
+            {
+                for ch in chunks.iter_mut() {
+                    ch.refine_residual::<CT>(ds, &dy, first, live, &mut sums);
+                }
+            };
             if first {
                 rhs2 += sums.rhs2;
             }
@@ -502,34 +474,28 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
             }
             let mut rs = LaneRhs::zero();
             let chunks = &mut self.chunks;
-            isa.run_fn(
-                #[inline(always)]
-                || {
-                    for ch in chunks.iter_mut() {
-                        ch.refine_forward::<CT>(&mut rs);
-                    }
-                },
-            );
+            {
+                for ch in chunks.iter_mut() {
+                    ch.refine_forward::<CT>(&mut rs);
+                }
+            };
             let q1s_live = F::select(live, q1s, zero);
-            let q2_live: [F; 6] = std::array::from_fn(|r| F::select(live, q2[r], zero));
+            let q2_live: [F; 6] = crate::lanes::array(|r| F::select(live, q2[r], zero));
             let solved =
                 self.factor
                     .solve(&rs.yrho, rs.zrho, rs.shared + q1s_live, &q2_live, shared);
             (ds, dy) = (
                 F::select(live, solved.0, zero),
-                std::array::from_fn(|r| F::select(live, solved.1[r], zero)),
+                crate::lanes::array(|r| F::select(live, solved.1[r], zero)),
             );
             ok = ok.and(solved.2.or(live.not()));
             let mut unused = BackSums::default();
             let chunks = &mut self.chunks;
-            isa.run_fn(
-                #[inline(always)]
-                || {
-                    for ch in chunks.iter_mut() {
-                        ch.back::<CT>(ds, &dy, &mut unused);
-                    }
-                },
-            );
+            {
+                for ch in chunks.iter_mut() {
+                    ch.back::<CT>(ds, &dy, &mut unused);
+                }
+            };
         }
         for ch in self.chunks.iter_mut() {
             ch.take_refined::<CT>();
@@ -537,14 +503,11 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
         (ds, dy) = (acc_s, acc_y);
         let mut sums = BackSums::default();
         let chunks = &mut self.chunks;
-        isa.run_fn(
-            #[inline(always)]
-            || {
-                for ch in chunks.iter_mut() {
-                    ch.back_sums::<CT>(&mut sums);
-                }
-            },
-        );
+        {
+            for ch in chunks.iter_mut() {
+                ch.back_sums::<CT>(&mut sums);
+            }
+        };
         (ds, dy, sums.into(), ok)
     }
 }

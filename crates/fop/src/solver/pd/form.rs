@@ -90,7 +90,7 @@ fn magnitude_map<const D: usize, const NO: usize>(f: &V<D>, scalar: F) -> V<NO> 
 
 #[inline(always)]
 fn magnitude_pull_back<const D: usize, const NO: usize>(v: &V<NO>) -> (V<D>, F) {
-    (std::array::from_fn(|k| v[1 + k]), v[0])
+    (crate::lanes::array(|k| v[1 + k]), v[0])
 }
 
 /// M_objᵀ G M_obj for the magnitude map: G's body block, its first column's body, G₀₀.
@@ -222,7 +222,7 @@ impl Form for SumSquares {
 
     #[inline(always)]
     fn objective_pull_back<const D: usize, const NO: usize>(v: &V<NO>) -> (V<D>, F) {
-        (std::array::from_fn(|k| 2.0 * v[1 + k]), v[0] + v[1 + D])
+        (crate::lanes::array(|k| 2.0 * v[1 + k]), v[0] + v[1 + D])
     }
 
     #[inline(always)]

@@ -55,7 +55,7 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
             let Some((ds, dy)) = reduced.solve(&rhs, bs + q1s, &q2, K::EPIGRAPH_SHARED) else {
                 return false;
             };
-            let dyl: [F; 6] = std::array::from_fn(|r| F::splat(dy[r]));
+            let dyl: [F; 6] = crate::lanes::array(|r| F::splat(dy[r]));
             let dsl = F::splat(ds);
             let mut violation = f64::NEG_INFINITY;
             isa.run_fn(
@@ -117,7 +117,7 @@ pub(crate) fn init_forward<K: Form, const D: usize, const NO: usize>(
 ) {
     let h = K::objective_h::<NO>();
     ch.fric.p = zeros();
-    ch.obj.p = std::array::from_fn(|k| F::splat(if primal { -h[k] } else { 0.0 }));
+    ch.obj.p = crate::lanes::array(|k| F::splat(if primal { -h[k] } else { 0.0 }));
     for r in ch.rows.iter_mut() {
         r.p = if primal { -r.h } else { F::zero() };
     }
@@ -136,10 +136,10 @@ pub(crate) fn init_forward<K: Form, const D: usize, const NO: usize>(
 fn take_initial<K: Form, const D: usize, const NO: usize>(ch: &mut Chunk<D, NO>, primal: bool) {
     let act = ch.act;
     let pick = |dz: F, e: f64| F::select(act, -dz, F::splat(e));
-    let fric: V<D> = std::array::from_fn(|k| pick(ch.fric.dz[k], if k == 0 { 1.0 } else { 0.0 }));
-    let obj: V<NO> = std::array::from_fn(|k| pick(ch.obj.dz[k], if k == 0 { 1.0 } else { 0.0 }));
+    let fric: V<D> = crate::lanes::array(|k| pick(ch.fric.dz[k], if k == 0 { 1.0 } else { 0.0 }));
+    let obj: V<NO> = crate::lanes::array(|k| pick(ch.obj.dz[k], if k == 0 { 1.0 } else { 0.0 }));
     if primal {
-        ch.x = std::array::from_fn(|k| F::select(act, ch.sol.dx[k], F::zero()));
+        ch.x = crate::lanes::array(|k| F::select(act, ch.sol.dx[k], F::zero()));
         ch.xu = F::select(act, ch.sol.du, F::zero());
         ch.fric.s = fric;
         if K::OBJECTIVE_CONE {

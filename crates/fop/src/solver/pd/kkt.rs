@@ -103,11 +103,11 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
         let b = &mut self.block;
         // Y = A L⁻ᵀ, column by column: y_i = (a_i − Σ_{k<i} l_ik y_k)/l_ii.
         for i in 0..D {
-            let mut col: [F; 6] = std::array::from_fn(|r| self.a[r][i]);
+            let mut col: [F; 6] = crate::lanes::array(|r| self.a[r][i]);
             for k in 0..i {
                 let lik = b.l[i][k];
                 for r in 0..6 {
-                    col[r] -= lik * b.y[k][r];
+                    col[r] = col[r].sub_mul(lik, b.y[k][r]);
                 }
             }
             let inv = b.inv_diag[i];
@@ -120,7 +120,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             for q in r..6 {
                 let mut g = b.y[0][r] * b.y[0][q];
                 for j in 1..D {
-                    g += b.y[j][r] * b.y[j][q];
+                    g = b.y[j][r].mul_add(b.y[j][q], g);
                 }
                 sums.s22[r][q] += g;
             }
@@ -129,7 +129,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             for r in 0..6 {
                 let mut g = b.y[0][r] * b.zq[0];
                 for j in 1..D {
-                    g += b.y[j][r] * b.zq[j];
+                    g = b.y[j][r].mul_add(b.zq[j], g);
                 }
                 sums.s21[r] += g;
             }
@@ -176,7 +176,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             for a in 0..D {
                 let ka = hfs[a] * inv;
                 for c in 0..D {
-                    hff[a][c] -= ka * hfs[c];
+                    hff[a][c] = hff[a][c].sub_mul(ka, hfs[c]);
                 }
             }
             b.hfu = hfs;
@@ -187,7 +187,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
         for j in 0..D {
             let mut d = hff[j][j];
             for k in 0..j {
-                d -= b.l[j][k] * b.l[j][k];
+                d = d.sub_mul(b.l[j][k], b.l[j][k]);
             }
             ok = ok.and(d.gt(F::zero()));
             let d = d.sqrt();
@@ -197,7 +197,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             for i in j + 1..D {
                 let mut s = hff[i][j];
                 for k in 0..j {
-                    s -= b.l[i][k] * b.l[j][k];
+                    s = s.sub_mul(b.l[i][k], b.l[j][k]);
                 }
                 b.l[i][j] = s * inv;
             }
@@ -210,7 +210,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             forward_solve(&b.l, &b.inv_diag, &mut z);
             let mut zz = z[0] * z[0];
             for k in 1..D {
-                zz += z[k] * z[k];
+                zz = z[k].mul_add(z[k], zz);
             }
             b.zq = z;
             b.schur = hss - zz;
@@ -299,7 +299,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
         sums: &mut LaneRhs,
     ) {
         let (bf, bs) = self.pull_back_scaled::<K>(C);
-        let mut rho: V<D> = std::array::from_fn(|k| bf[k] + q1[k]);
+        let mut rho: V<D> = crate::lanes::array(|k| bf[k] + q1[k]);
         let b = &self.block;
         let mut bu = F::zero();
         if K::EPIGRAPH_SHARED {
@@ -308,21 +308,21 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             bu = bs + q1u;
             let k = bu * b.inv_huu;
             for j in 0..D {
-                rho[j] -= b.hfu[j] * k;
+                rho[j] = rho[j].sub_mul(b.hfu[j], k);
             }
         }
         forward_solve(&b.l, &b.inv_diag, &mut rho);
         for r in 0..6 {
             let mut s = b.y[0][r] * rho[0];
             for j in 1..D {
-                s += b.y[j][r] * rho[j];
+                s = b.y[j][r].mul_add(rho[j], s);
             }
             sums.yrho[r] += s;
         }
         if K::EPIGRAPH_SHARED {
             let mut s = b.zq[0] * rho[0];
             for j in 1..D {
-                s += b.zq[j] * rho[j];
+                s = b.zq[j].mul_add(rho[j], s);
             }
             sums.zrho += s;
         }
@@ -343,11 +343,11 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
         for j in 0..D {
             let mut t = b.y[j][0] * dy[0];
             for r in 1..6 {
-                t += b.y[j][r] * dy[r];
+                t = b.y[j][r].mul_add(dy[r], t);
             }
             v[j] -= t;
             if K::EPIGRAPH_SHARED {
-                v[j] -= b.zq[j] * dsigma;
+                v[j] = v[j].sub_mul(b.zq[j], dsigma);
             }
         }
         backward_solve(&b.l, &b.inv_diag, &mut v);
@@ -357,7 +357,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
         } else {
             let mut t = b.hfu[0] * dx[0];
             for j in 1..D {
-                t += b.hfu[j] * dx[j];
+                t = b.hfu[j].mul_add(dx[j], t);
             }
             (sol.bu - t) * b.inv_huu
         };
@@ -369,11 +369,11 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             (&self.fric.p, &self.obj.p)
         };
         let mdx = fric_map(&self.sc, &dx);
-        let rf: V<D> = std::array::from_fn(|k| pf[k] - mdx[k]);
+        let rf: V<D> = crate::lanes::array(|k| pf[k] - mdx[k]);
         let dzf = self.fric.nt.apply_inv2(&rf, D);
         let dzo = if K::OBJECTIVE_CONE {
             let m = K::objective_map::<D, NO>(&dx, dscalar);
-            let ro: V<NO> = std::array::from_fn(|k| po[k] - m[k]);
+            let ro: V<NO> = crate::lanes::array(|k| po[k] - m[k]);
             self.obj.nt.apply_inv2(&ro, NO)
         } else {
             zeros()
@@ -425,11 +425,11 @@ impl<const D: usize> Block<D> {
         for j in 0..D {
             let mut t = self.y[j][0] * dy[0];
             for r in 1..6 {
-                t += self.y[j][r] * dy[r];
+                t = self.y[j][r].mul_add(dy[r], t);
             }
             v[j] = -t;
             if shared {
-                v[j] -= self.zq[j] * dsigma;
+                v[j] = v[j].sub_mul(self.zq[j], dsigma);
             }
         }
         backward_solve(&self.l, &self.inv_diag, &mut v);
@@ -443,7 +443,7 @@ pub(crate) fn forward_solve<const D: usize>(l: &[[F; D]; D], inv: &V<D>, b: &mut
     for i in 0..D {
         let mut s = b[i];
         for k in 0..i {
-            s -= l[i][k] * b[k];
+            s = s.sub_mul(l[i][k], b[k]);
         }
         b[i] = s * inv[i];
     }
@@ -455,7 +455,7 @@ pub(crate) fn backward_solve<const D: usize>(l: &[[F; D]; D], inv: &V<D>, b: &mu
     for i in (0..D).rev() {
         let mut s = b[i];
         for k in i + 1..D {
-            s -= l[k][i] * b[k];
+            s = s.sub_mul(l[k][i], b[k]);
         }
         b[i] = s * inv[i];
     }

@@ -14,7 +14,7 @@ use crate::solver::pd::vars::{Chunk, ROW_MF, ROW_MS, Row};
 /// The friction cone's coordinates of forces `f` with scales `sc`.
 #[inline(always)]
 pub(crate) fn fric_map<const D: usize>(sc: &V<D>, f: &V<D>) -> V<D> {
-    std::array::from_fn(|k| sc[k] * f[SOC_ORDER[k]])
+    crate::lanes::array(|k| sc[k] * f[SOC_ORDER[k]])
 }
 
 /// The friction cone's map transposed: cone coordinates back to force components.
@@ -40,10 +40,10 @@ pub(crate) fn row_map<const D: usize>(r: usize, f: &V<D>, scalar: F) -> F {
 /// A x lane by lane, for a chunk's contact matrices `a`.
 #[inline(always)]
 pub(crate) fn a_times<const D: usize>(a: &[[F; D]; 6], x: &V<D>) -> [F; 6] {
-    std::array::from_fn(|r| {
+    crate::lanes::array(|r| {
         let mut s = a[r][0] * x[0];
         for j in 1..D {
-            s += a[r][j] * x[j];
+            s = a[r][j].mul_add(x[j], s);
         }
         s
     })
@@ -52,10 +52,10 @@ pub(crate) fn a_times<const D: usize>(a: &[[F; D]; 6], x: &V<D>) -> [F; 6] {
 /// Aᵀ y lane by lane.
 #[inline(always)]
 pub(crate) fn a_tr_times<const D: usize>(a: &[[F; D]; 6], y: &[F; 6]) -> V<D> {
-    std::array::from_fn(|j| {
+    crate::lanes::array(|j| {
         let mut s = a[0][j] * y[0];
         for r in 1..6 {
-            s += a[r][j] * y[r];
+            s = a[r][j].mul_add(y[r], s);
         }
         s
     })

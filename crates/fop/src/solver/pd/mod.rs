@@ -341,7 +341,7 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
                     acc_s += ds;
                     acc_y += dy;
                 }
-                let dyl: [F; 6] = std::array::from_fn(|r| F::splat(dy[r]));
+                let dyl: [F; 6] = crate::lanes::array(|r| F::splat(dy[r]));
                 let dsl = F::splat(ds);
                 isa.run_fn(
                     #[inline(always)]

@@ -91,7 +91,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             acc.rhs2 += mask(r2);
         }
         let aty = a_tr_times(&self.a, dy);
-        let e1: V<D> = std::array::from_fn(|k| keep(sol.q1[k] - (aty[k] - mtdz_f[k])));
+        let e1: V<D> = crate::lanes::array(|k| keep(sol.q1[k] - (aty[k] - mtdz_f[k])));
         let mut e = dot(&e1, &e1, D);
         let mut e1u = F::zero();
         if K::EPIGRAPH_SHARED {
@@ -103,12 +103,12 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
         let dx = sol.dx;
         let mf = fric_map(&self.sc, &dx);
         let w2f = self.fric.nt.apply2(&dzf, D);
-        let ef: V<D> = std::array::from_fn(|k| keep(pf[k] - (mf[k] + w2f[k])));
+        let ef: V<D> = crate::lanes::array(|k| keep(pf[k] - (mf[k] + w2f[k])));
         e += dot(&ef, &ef, D);
         let eo = if K::OBJECTIVE_CONE {
             let mo = K::objective_map::<D, NO>(&dx, dscalar);
             let w2o = self.obj.nt.apply2(&dzo, NO);
-            let eo: V<NO> = std::array::from_fn(|k| keep(po[k] - (mo[k] + w2o[k])));
+            let eo: V<NO> = crate::lanes::array(|k| keep(po[k] - (mo[k] + w2o[k])));
             e += dot(&eo, &eo, NO);
             eo
         } else {

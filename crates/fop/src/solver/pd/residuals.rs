@@ -72,7 +72,7 @@ impl LaneGlobals {
     #[inline(always)]
     pub fn splat(g: &Globals) -> Self {
         Self {
-            y: std::array::from_fn(|r| F::splat(g.y[r])),
+            y: crate::lanes::array(|r| F::splat(g.y[r])),
             sigma: F::splat(g.sigma),
             tau: F::splat(g.tau),
         }
@@ -147,7 +147,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
         let mut sz = F::zero();
         for k in 0..D {
             self.fric.rz[k] = m[k] - self.fric.s[k];
-            sz += self.fric.s[k] * self.fric.z[k];
+            sz = self.fric.s[k].mul_add(self.fric.z[k], sz);
         }
         let mut hz = F::zero();
         let mut degree = F::splat(1.0);
@@ -160,7 +160,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
                     self.obj.rz[k] += h[k] * tau;
                     hz += h[k] * self.obj.z[k];
                 }
-                sz += self.obj.s[k] * self.obj.z[k];
+                sz = self.obj.s[k].mul_add(self.obj.z[k], sz);
             }
             degree += 1.0;
         }
@@ -210,7 +210,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
         inv_tau: F,
     ) -> LaneDual {
         let it = inv_tau;
-        let mut y: V<D> = std::array::from_fn(|k| aty[k] * it);
+        let mut y: V<D> = crate::lanes::array(|k| aty[k] * it);
         let mut bound_term = F::zero();
         if self.any_row {
             let (up, lo) = (&self.rows[ROW_UPPER], &self.rows[ROW_LOWER]);

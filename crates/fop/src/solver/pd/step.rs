@@ -42,7 +42,7 @@ impl<const N: usize> Soc<N> {
     fn set_corrector_rhs(&mut self, eta: F, sm: F) {
         let ll = jordan(&self.lambda, &self.lambda, N);
         let sd = jordan(&self.ds_aff, &self.dz_aff, N);
-        let mut d: V<N> = std::array::from_fn(|k| -ll[k] - sd[k]);
+        let mut d: V<N> = crate::lanes::array(|k| -ll[k] - sd[k]);
         d[0] += sm;
         self.xi = jordan_solve(&self.lambda, &d, N);
         let wxi = self.nt.apply(&self.xi, N);
@@ -56,7 +56,7 @@ impl<const N: usize> Soc<N> {
     #[inline(always)]
     fn step_length(&mut self, affine: bool) -> F {
         let wdz = self.nt.apply(&self.dz, N);
-        let ds_scaled: V<N> = std::array::from_fn(|k| self.xi[k] - wdz[k]);
+        let ds_scaled: V<N> = crate::lanes::array(|k| self.xi[k] - wdz[k]);
         if affine {
             // The predictor is never taken: only its scaled steps are needed.
             self.ds_aff = ds_scaled;
@@ -137,7 +137,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
             }
         }
         (
-            std::array::from_fn(|k| -(self.rx[k] * eta)),
+            crate::lanes::array(|k| -(self.rx[k] * eta)),
             -(self.rxu * eta),
         )
     }
@@ -147,7 +147,7 @@ impl<const D: usize, const NO: usize> Chunk<D, NO> {
     pub(crate) fn combine<K: Form>(&mut self, dtau: F) {
         let t = dtau;
         axpy(&mut self.sol.dx, &self.sol1.dx, t, D);
-        self.sol.du += self.sol1.du * t;
+        self.sol.du = self.sol1.du.mul_add(t, self.sol.du);
         axpy(&mut self.fric.dz, &self.fric.dz1, t, D);
         if K::OBJECTIVE_CONE {
             axpy(&mut self.obj.dz, &self.obj.dz1, t, NO);

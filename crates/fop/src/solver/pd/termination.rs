@@ -251,14 +251,21 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
         let Some((ds, dy)) = reduced.solve(&RhsSums::zero(), 0.0, &-r, K::EPIGRAPH_SHARED) else {
             return false;
         };
-        metric_step(&self.point, pb.point_f, ds, &dy, K::EPIGRAPH_SHARED);
-        metric_step(&self.soft, pb.soft_f, ds, &dy, K::EPIGRAPH_SHARED);
+        let (point, soft) = (&self.point, &self.soft);
+        self.isa.run_fn(
+            #[inline(always)]
+            || {
+                metric_step(point, pb.point_f, ds, &dy, K::EPIGRAPH_SHARED);
+                metric_step(soft, pb.soft_f, ds, &dy, K::EPIGRAPH_SHARED);
+            },
+        );
         true
     }
 }
 
 /// Adds to the forces the back substitution of a right-hand side whose blocks are zero:
 /// δ_i = L⁻ᵀ(−Y_iᵀdy − z_i dσ).
+#[inline(always)]
 fn metric_step<const D: usize, const NO: usize>(
     chunks: &[Chunk<D, NO>],
     f: &mut [SVector<f64, D>],
@@ -266,7 +273,7 @@ fn metric_step<const D: usize, const NO: usize>(
     dy: &Vector6<f64>,
     shared: bool,
 ) {
-    let dy: [F; 6] = std::array::from_fn(|r| F::splat(dy[r]));
+    let dy: [F; 6] = crate::lanes::array(|r| F::splat(dy[r]));
     let ds = F::splat(ds);
     for (k, ch) in chunks.iter().enumerate() {
         let d = ch.block.zero_rhs_step(ds, &dy, shared);

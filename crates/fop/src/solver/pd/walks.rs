@@ -144,7 +144,7 @@ pub(crate) fn prepare<K: Form, C: DualCone<D>, const D: usize, const NO: usize>(
         }
         forward_constant::<K, D, NO>(ch, &mut acc.rhs1);
         ch.set_predictor_rhs::<K>();
-        let q1 = std::array::from_fn(|j| -ch.rx[j]);
+        let q1 = crate::lanes::array(|j| -ch.rx[j]);
         let q1u = -ch.rxu;
         ch.forward::<K, STEP>(&q1, q1u, &mut acc.rhs2);
     }
@@ -159,7 +159,7 @@ pub(crate) fn forward_constant<K: Form, const D: usize, const NO: usize>(
 ) {
     let h = K::objective_h::<NO>();
     ch.fric.p1 = zeros();
-    ch.obj.p1 = std::array::from_fn(|k| F::splat(-h[k]));
+    ch.obj.p1 = crate::lanes::array(|k| F::splat(-h[k]));
     let mut any_h = false;
     for (k, r) in ch.rows.iter_mut().enumerate() {
         r.p1 = -r.h;
@@ -189,7 +189,7 @@ pub(crate) fn back<K: Form, const C: bool, const D: usize, const NO: usize>(
     dy: &Vector6<f64>,
     acc: &mut BackSums,
 ) {
-    let dy: [F; 6] = std::array::from_fn(|r| F::splat(dy[r]));
+    let dy: [F; 6] = crate::lanes::array(|r| F::splat(dy[r]));
     let dsigma = F::splat(dsigma);
     for ch in chunks.iter_mut() {
         ch.back::<K, C>(dsigma, &dy);
@@ -206,8 +206,8 @@ pub(crate) fn back_pair<K: Form, const D: usize, const NO: usize>(
     step: (f64, &Vector6<f64>),
     acc: &mut (BackSums, BackSums),
 ) {
-    let dy1: [F; 6] = std::array::from_fn(|r| F::splat(constant.1[r]));
-    let dy2: [F; 6] = std::array::from_fn(|r| F::splat(step.1[r]));
+    let dy1: [F; 6] = crate::lanes::array(|r| F::splat(constant.1[r]));
+    let dy2: [F; 6] = crate::lanes::array(|r| F::splat(step.1[r]));
     let (ds1, ds2) = (F::splat(constant.0), F::splat(step.0));
     for ch in chunks.iter_mut() {
         ch.back::<K, CONSTANT>(ds1, &dy1);
