@@ -5,9 +5,9 @@
 //! Prints round-trip percentiles (send to answer).
 //!
 //! ```text
-//! cargo run --release --example controller                      # starts its own daemon
-//! cargo run --release --example controller -- --service fopd    # uses a running `fopd`
-//! cargo run --release --example controller -- --service fopd --seconds 10
+//! cargo run --release -p fop-examples --example controller                      # starts its own daemon
+//! cargo run --release -p fop-examples --example controller -- --service fopd    # uses a running `fopd`
+//! cargo run --release -p fop-examples --example controller -- --service fopd --seconds 10
 //! ```
 //!
 //! Without `--service` the example starts a daemon in this process (logging to

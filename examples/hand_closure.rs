@@ -5,7 +5,7 @@
 //! with point pads it cannot resist a twist about the jaw axis.
 //!
 //! ```text
-//! cargo run --release --example hand_closure
+//! cargo run --release -p fop-examples --example hand_closure
 //! ```
 
 use fop::family::{ClosureOptions, Verdict, force_closure};

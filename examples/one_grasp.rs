@@ -1,10 +1,15 @@
 //! One grasp, start to finish: read `examples/problems/three-finger-hand.json`, solve it,
-//! print each finger's force with the certified bracket, then follow a changing load with
+//! print each finger's force with the certified bracket, then follow a growing load with
 //! warm-started re-solves.
 //!
 //! ```text
-//! cargo run --release --example one_grasp [-- examples/problems/two-finger-gripper.json]
+//! cargo run --release -p fop-examples --example one_grasp [-- examples/problems/two-finger-gripper.json]
 //! ```
+//!
+//! The solves are warm because the example keeps to the rule of the README ("When a solve is
+//! warm"): the default method `Auto` at the default `rel_tol` 1e-3 (at tighter tolerances
+//! `Auto` solves cold, as a cold primal–dual solve then takes fewer Newton steps), the previous
+//! solve optimal, and each new wrench within 3% of the last (the load grows 2% a step).
 
 use fop::{Settings, Solver, Status};
 use fop_models::format::read_problems;
@@ -13,7 +18,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let path = std::env::args().nth(1).unwrap_or_else(|| {
         concat!(
             env!("CARGO_MANIFEST_DIR"),
-            "/examples/problems/three-finger-hand.json"
+            "/problems/three-finger-hand.json"
         )
         .into()
     });
@@ -32,8 +37,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         problem.wrench
     );
 
-    // Setup allocates everything; solves allocate nothing.
-    let mut solver = Solver::new(&problem, Settings::with_rel_tol(1e-6))?;
+    // Setup allocates everything; solves allocate nothing. The default settings: rel_tol 1e-3,
+    // method Auto, warm starts on.
+    let mut solver = Solver::new(&problem, Settings::default())?;
     let sol = solver.solve().clone();
     match sol.status {
         Status::Optimal => {
@@ -65,10 +71,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         println!("the file's reference: {reference}");
     }
 
-    // The load grows by 50% in ten steps: each solve starts from the previous one.
+    // The load grows by 2% a step, as a control loop's wrench changes from one cycle to the
+    // next: each solve starts from the previous one.
+    println!("following a growing load, each solve warm-started from the last:");
     let w0 = problem.wrench;
     for k in 1..=10 {
-        let scale = 1.0 + 0.05 * f64::from(k);
+        let scale = 1.0 + 0.02 * f64::from(k);
         solver.set_wrench(w0.map(|x| x * scale))?;
         let s = solver.solve();
         println!(

@@ -1,11 +1,13 @@
 //! Replay analysis: read an fopd MCAP log (checked record by record, as `fop replay` does),
-//! pair each request with its response, and summarise the solves per session: how many,
-//! statuses, Newton steps, server solve time, and each contact's peak force.
+//! pair each request with its response, and summarise each session: its registers (each
+//! solves the grasp once), and its solves (the `solve` requests, as the demo and `fop replay`
+//! count them): how many, statuses, Newton steps, server solve time, and each contact's peak
+//! force.
 //!
 //! ```text
-//! cargo run --release -p fopd -- demo                       # writes <tmp>/fopd-demo/*.mcap
-//! cargo run --release --example replay_analysis             # the newest demo log
-//! cargo run --release --example replay_analysis -- LOG.mcap
+//! cargo run --release -p fopd -- demo                                   # writes <tmp>/fopd-demo/*.mcap
+//! cargo run --release -p fop-examples --example replay_analysis         # the newest demo log
+//! cargo run --release -p fop-examples --example replay_analysis -- LOG.mcap
 //! ```
 //!
 //! For a table to load in a notebook, `fop replay --export csv solves.csv LOG.mcap` writes
@@ -18,6 +20,7 @@ use fop_log::{LogRequest, LogResponse, TOPIC_REQUEST, TOPIC_RESPONSE, read_log};
 
 #[derive(Default)]
 struct Session {
+    registers: u64,
     solves: u64,
     statuses: BTreeMap<String, u64>,
     steps: Vec<u32>,
@@ -64,11 +67,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let Some(r) = responses.get(&q.id) else {
             continue;
         };
-        // Exactly the solves that `fop replay --export` writes.
+        // Exactly the rows that `fop replay --export` writes: the solves, and the first solve
+        // of each register (counted apart, as `fop replay` counts it).
         if fop_log::export::as_solve(q, Some(r)).is_none() {
             continue;
         }
         let s = sessions.entry(r.session).or_default();
+        if q.kind == "register" {
+            s.registers += 1;
+            continue;
+        }
         s.solves += 1;
         *s.statuses.entry(r.status.clone()).or_default() += 1;
         s.steps.push(r.newton_steps);
@@ -81,7 +89,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     for (id, s) in &mut sessions {
         let mut steps: Vec<f64> = s.steps.iter().map(|&n| f64::from(n)).collect();
-        println!("session {id}: {} solves, {:?}", s.solves, s.statuses);
+        println!(
+            "session {id}: {} register, {} solves, {:?}",
+            s.registers, s.solves, s.statuses
+        );
         println!(
             "  Newton steps p50 {} p99 {} max {}",
             percentile(&mut steps, 0.5),

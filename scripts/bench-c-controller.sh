@@ -18,7 +18,8 @@ cleanup() {
 }
 trap cleanup EXIT
 
-cargo build --release --locked --quiet -p fopd -p fop-workspace --example controller
+cargo build --release --locked --quiet -p fopd --bins
+cargo build --release --locked --quiet -p fop-examples --example controller
 scripts/install-c.sh --prefix "$work/prefix" >/dev/null
 cmake -S examples/cpp -B "$work/cpp" -DCMAKE_BUILD_TYPE=Release \
   -DCMAKE_PREFIX_PATH="$work/prefix" >/dev/null

@@ -9,7 +9,8 @@
 #     bit against the Rust `fop` command, with and without fop.hpp's Eigen overloads), the static library,
 #     valgrind memcheck of examples/c/one_grasp.c, hand_closure, the 1 kHz C++ controller
 #     and the counted no-allocation / no-lock client loop against a running fopd;
-#  4. a program built with pkg-config alone.
+#  4. a program built with pkg-config alone and run without LD_LIBRARY_PATH (also a ctest case
+#     of the consumer project, pkg_config_runs_without_LD_LIBRARY_PATH).
 # Installs what it needs and lacks (cmake, a C and C++ compiler, pkg-config, valgrind,
 # Eigen headers) with apt-get; needs the Rust toolchain and python3.
 set -euo pipefail
@@ -93,7 +94,7 @@ echo "== pkg-config"
 export PKG_CONFIG_PATH="$prefix/lib/pkgconfig"
 # shellcheck disable=SC2046
 gcc -std=c99 -Wall -Werror examples/c/one_grasp.c $(pkg-config --cflags --libs fop) \
-  -Wl,-rpath,"$prefix/lib" -o "$work/one_grasp_pc"
-"$work/one_grasp_pc" examples/problems/two-finger-gripper.json | head -2
+  -o "$work/one_grasp_pc"
+env -u LD_LIBRARY_PATH "$work/one_grasp_pc" examples/problems/two-finger-gripper.json | head -2
 
 echo "c-package-test: passed"

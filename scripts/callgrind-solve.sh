@@ -8,16 +8,20 @@
 #   scripts/callgrind-solve.sh [corpus] [rel_tol] [contacts] [extra fop solve args…]
 #
 # Defaults: tests/data/grasp-point.jsonl, 1e-6, 5. Needs valgrind (runs the AVX2 path: it
-# does not emulate AVX-512) and python3. Set FOP_BIN to measure another build of `fop`.
+# does not emulate AVX-512) and python3. Measures the `profiling` build (the release code with
+# debug info, so callgrind names every function: target/profiling/fop); set FOP_BIN to
+# measure another build of `fop`.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 corpus=${1:-tests/data/grasp-point.jsonl}
 rel=${2:-1e-6}
 m=${3:-5}
 shift $(( $# < 3 ? $# : 3 ))
-fop=${FOP_BIN:-target/release/fop}
+target_dir=$(cargo metadata --format-version 1 --no-deps \
+    | sed -n 's/.*"target_directory":"\([^"]*\)".*/\1/p')
+fop=${FOP_BIN:-$target_dir/profiling/fop}
 if [ -z "${FOP_BIN:-}" ]; then
-    cargo build --release -q -p fop-cli
+    cargo build --profile profiling -q -p fop-cli
 fi
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT

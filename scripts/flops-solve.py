@@ -5,6 +5,9 @@ classified by its mnemonic in the binary's disassembly (objdump), so the counts 
 
     flops-solve.py PROFILE BINARY SOLVES [ITERATIONS]
 
+BINARY is the profiled `fop`, best the `profiling` build (release code with debug info):
+`cargo build --profile profiling -p fop-cli` writes target/profiling/fop.
+
 Prints per solve (and per iteration when ITERATIONS, the mean iteration count, is given):
 all instructions, floating-point arithmetic instructions, and the flops they perform
 (packed ymm = 4 lanes, xmm = 2, scalar = 1; a fused multiply-add counts 2). Lanes of a

@@ -9,7 +9,9 @@
 #   PREFIX/lib/cmake/fop/fopConfig.cmake, fopConfigVersion.cmake   (find_package(fop CONFIG))
 #   PREFIX/lib/pkgconfig/fop.pc                                     (pkg-config fop)
 #
-# Needs only the Rust toolchain (cargo), a POSIX shell, sed and strip (binutils).
+# Needs the Rust toolchain (cargo), a POSIX shell with sed, and install, ln (coreutils) and strip
+# (binutils); not Python, CMake or pkg-config. A program built with fop.pc finds libfop.so
+# through the rpath in its Libs; CMake's imported target records the library's path.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -47,8 +49,14 @@ fi
 # For CMake: the same list without -l, separated by semicolons.
 native_cmake="$(printf '%s\n' $native | sed -n 's/^-l//p' | tr '\n' ';' | sed 's/;$//')"
 
-target="$(cargo metadata --format-version 1 --no-deps \
-  | python3 -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')/release"
+# The target directory (CARGO_TARGET_DIR, build.target-dir or target/), from cargo itself.
+target_dir="$(cargo metadata --format-version 1 --no-deps \
+  | sed -n 's/.*"target_directory":"\([^"]*\)".*/\1/p')"
+if [ -z "$target_dir" ] || [ ! -d "$target_dir" ]; then
+  echo "install-c.sh: cannot find cargo's target directory" >&2
+  exit 1
+fi
+target="$target_dir/release"
 mkdir -p "$prefix/include" "$prefix/lib/cmake/fop" "$prefix/lib/pkgconfig"
 install -m 644 crates/fop-c/include/fop.h crates/fop-c/include/fop.hpp "$prefix/include/"
 install -m 755 "$target/libfop_c.so" "$prefix/lib/libfop.so.$version"

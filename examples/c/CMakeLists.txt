@@ -24,6 +24,9 @@ if(FOP_PROBLEMS)
   endforeach()
   set_tests_properties(one_grasp_infeasible PROPERTIES PASS_REGULAR_EXPRESSION "infeasible: no contact forces")
   set_tests_properties(one_grasp_two-finger-gripper PROPERTIES PASS_REGULAR_EXPRESSION "status optimal")
+  # The growing load is solved warm, every step, as the example says.
+  set_tests_properties(one_grasp_three-finger-hand PROPERTIES
+    PASS_REGULAR_EXPRESSION "load x1.10: optimal.*warm yes" FAIL_REGULAR_EXPRESSION "warm no")
   add_test(NAME one_grasp_static COMMAND one_grasp_static ${FOP_PROBLEMS}/three-finger-hand.json)
   add_test(NAME one_grasp_missing_file COMMAND one_grasp ${FOP_PROBLEMS}/no-such-file.json)
   set_tests_properties(one_grasp_missing_file PROPERTIES WILL_FAIL TRUE)

@@ -1,6 +1,7 @@
 /* one_grasp: read a problem file (docs/problem-format.md), solve it with the C interface of
  * fop, print each contact's force and the certificate (the certified bracket of an optimal
- * answer, or the infeasibility certificate), then follow a growing load with warm starts.
+ * answer, or the infeasibility certificate), then follow a growing load with warm starts
+ * (at rel_tol 1e-3 and 2% a step: the README's rule for when a solve is warm).
  *
  *   one_grasp PROBLEM.json
  *
@@ -78,19 +79,25 @@ int main(int argc, char **argv) {
     rc = 1;
   }
 
-  /* Follow a growing load: each solve starts from the last answer (no allocation). */
+  /* Follow a growing load: each solve starts from the last answer (no allocation). The
+   * default method warm-starts at rel_tol >= 1e-3 (tighter, a cold solve takes fewer Newton
+   * steps) from an answer that nearly balances the new load (within 3%): a control loop's
+   * tolerance, 2% more load a step. */
   if (rc == 0 && sol.has_forces) {
     double w[6];
     fop_problem_wrench(problem, w);
-    for (int k = 1; k <= 5; ++k) {
+    if ((code = fop_solver_set_tolerances(solver, 1e-3, settings.abs_tol)) != FOP_OK) {
+      rc = fail("set_tolerances", code);
+    }
+    for (int k = 1; rc == 0 && k <= 5; ++k) {
       double wk[6];
-      for (int j = 0; j < 6; ++j) wk[j] = w[j] * (1.0 + 0.05 * k);
+      for (int j = 0; j < 6; ++j) wk[j] = w[j] * (1.0 + 0.02 * k);
       if ((code = fop_solver_set_wrench(solver, wk)) != FOP_OK) {
         rc = fail("set_wrench", code);
         break;
       }
       fop_solver_solve(solver, &sol);
-      printf("load x%.2f: %s F* in [%.6g, %.6g], %u steps, warm %s\n", 1.0 + 0.05 * k,
+      printf("load x%.2f: %s F* in [%.6g, %.6g], %u steps, warm %s\n", 1.0 + 0.02 * k,
              fop_status_name(sol.status), sol.lower_bound, sol.value, sol.steps.total,
              sol.warm_started ? "yes" : "no");
     }

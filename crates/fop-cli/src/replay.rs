@@ -7,7 +7,8 @@
 //! CRCs) and reported as complete, in progress, cut off (with the last good record's time) or
 //! corrupt (with the byte offset); only intact records are replayed.
 //!
-//! `--export FORMAT OUT` also writes what the log holds, one entry per logged solve:
+//! `--export FORMAT OUT` also writes what the log holds, one entry per answer of the solver
+//! (each `solve` request and the first solve of each `register`, column `kind`):
 //! `csv` or `jsonl` (a table of time, session, status, value, lower bound, steps, solve time,
 //! wrench and per-contact forces; see `fop_log::export::table`) or `ros2` (a ROS 2 MCAP bag
 //! with `geometry_msgs/msg/WrenchStamped`, `visualization_msgs/msg/MarkerArray` and `/tf`;
@@ -25,6 +26,7 @@
 //! - 3: a file is cut off or still being written (replayed up to its last intact chunk);
 //! - 0: every file is complete and every answer agrees.
 
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -96,7 +98,9 @@ pub fn run(args: Args) -> ExitCode {
         }
         match x.finish() {
             Ok(s) => eprintln!(
-                "fop replay: exported {} solves to {}{}",
+                "fop replay: exported {} rows ({} register, {} solve) to {}{}",
+                s.rows,
+                s.registers,
                 s.solves,
                 s.path.display(),
                 if s.messages > 0 {
@@ -111,16 +115,25 @@ pub fn run(args: Args) -> ExitCode {
             }
         }
     }
-    if args.json {
+    let text = if args.json {
         match serde_json::to_string_pretty(&report) {
-            Ok(s) => println!("{s}"),
+            Ok(s) => s + "\n",
             Err(e) => {
                 eprintln!("fop replay: {e}");
                 return ExitCode::from(2);
             }
         }
     } else {
-        print!("{}", format_report(&report));
+        format_report(&report)
+    };
+    // A reader that went away (`fop replay LOG | head -3`) is not an error of the replay;
+    // print! would panic on the closed pipe.
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = out.write_all(text.as_bytes()).and_then(|()| out.flush())
+        && e.kind() != std::io::ErrorKind::BrokenPipe
+    {
+        eprintln!("fop replay: cannot write the report: {e}");
+        return ExitCode::from(2);
     }
     ExitCode::from(exit_code(&report))
 }

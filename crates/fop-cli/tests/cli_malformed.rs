@@ -288,3 +288,24 @@ fn bad_flags_exit_2() {
         assert_eq!(code(&o), 2, "{args:?}: {}", stderr(&o));
     }
 }
+
+/// Issue 27: the exit codes are in `--help` (of the command and of each subcommand), with the
+/// code a bad value gets (2, as the README's table says), not only in the README.
+#[test]
+fn help_documents_the_exit_codes() {
+    for args in [
+        &["--help"][..],
+        &["solve", "--help"],
+        &["check", "--help"],
+        &["replay", "--help"],
+    ] {
+        let o = fop(args, b"");
+        assert_eq!(code(&o), 0, "{args:?}");
+        let help = stdout(&o);
+        assert!(help.contains("Exit codes:"), "{args:?}: {help}");
+        for line in ["  0  ", "  1  ", "  2  ", "  3  replay", "  4  replay"] {
+            assert!(help.contains(line), "{args:?}: no `{line}` in {help}");
+        }
+        assert!(help.contains("a zero normal"), "{args:?}: {help}");
+    }
+}

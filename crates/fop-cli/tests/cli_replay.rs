@@ -6,7 +6,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{code, fop, stderr};
+use common::{code, fop, stderr, stdout};
 
 fn dir(tag: &str) -> PathBuf {
     let d = common::temp_path(tag);
@@ -41,12 +41,29 @@ fn a_clean_log_replays_and_exports() {
     let a = log(&d, "a.mcap");
     let o = fop(&["replay", s(&a)], b"");
     assert_eq!(code(&o), 0, "{}", stderr(&o));
+    // The register and the unregister are requests, not solves (issue 27: the register's
+    // first solve was counted, and timed, as a solve).
+    let report = stdout(&o);
+    assert!(
+        report.contains("requests 62: register 1, solve 60, unregister 1"),
+        "{report}"
+    );
+    assert!(report.contains("\nsolves 60: optimal 60\n"), "{report}");
+    assert!(report.contains("\nregisters 1: optimal 1 "), "{report}");
     let csv = d.join("solves.csv");
     let o = fop(&["replay", "--export", "csv", s(&csv), s(&a)], b"");
     assert_eq!(code(&o), 0, "{}", stderr(&o));
-    assert!(stderr(&o).contains("exported 61 solves"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("exported 61 rows (1 register, 60 solve)"),
+        "{}",
+        stderr(&o)
+    );
     let text = std::fs::read_to_string(&csv).unwrap();
-    assert_eq!(text.lines().count(), 62, "a header and one row per solve");
+    assert_eq!(
+        text.lines().count(),
+        62,
+        "a header, the register's row and one row per solve"
+    );
     use std::os::unix::fs::PermissionsExt;
     let mode = std::fs::metadata(&csv).unwrap().permissions().mode() & 0o777;
     assert_eq!(mode, 0o640, "an export holds the log's data: {mode:o}");

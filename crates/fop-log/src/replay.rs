@@ -10,6 +10,12 @@
 //! status, and every value difference beyond the tolerance, plus the distributions of Newton
 //! steps and solve time, logged versus replayed.
 //!
+//! The report counts as the demo and the exports do: requests by kind (`register`, `solve`,
+//! `unregister`); the *solves* are the `solve` requests, with their logged statuses and their
+//! Newton step and solve time distributions. A register also solves its grasp once; those
+//! answers are compared like the solves but counted with the registers, apart from the solve
+//! statistics (a register's cold first solve would otherwise be the slowest "solve").
+//!
 //! Files are read with [`crate::read`], which checks every length and CRC: each file is
 //! reported as complete, in progress, cut off (with the time of the last good record) or
 //! corrupt (with the byte offset), and only its intact part is replayed.
@@ -110,8 +116,15 @@ pub struct ReplayReport {
     pub complete: bool,
     /// True if some file is corrupt (a CRC or structure check failed).
     pub corrupt: bool,
-    /// Requests in the log.
+    /// Requests in the log (carried-over registrations of rotated files not counted).
     pub requests: u64,
+    /// Requests by kind (`register`, `solve`, `unregister`, or whatever unknown kind a
+    /// rejected request had).
+    pub kinds: BTreeMap<String, u64>,
+    /// `solve` requests.
+    pub solves: u64,
+    /// `register` requests.
+    pub registers: u64,
     /// Requests with a logged response that were re-solved and compared.
     pub compared: u64,
     /// Requests answered at protocol level (unknown session, too many contacts, server
@@ -124,17 +137,24 @@ pub struct ReplayReport {
     pub mismatches: u64,
     /// The first mismatches.
     pub mismatch_list: Vec<Mismatch>,
-    /// Logged solver statuses.
+    /// Logged outcomes of the `solve` requests: the solver's status name (`optimal`, …) when
+    /// the daemon answered `ok`, else the response code (`invalid`, …), or `no response`.
+    /// They add up to [`ReplayReport::solves`].
     pub statuses: BTreeMap<String, u64>,
-    /// Newton steps per solve, as logged.
+    /// Logged outcomes of the `register` requests (the status of the first solve), as
+    /// [`ReplayReport::statuses`]; they add up to [`ReplayReport::registers`].
+    pub register_statuses: BTreeMap<String, u64>,
+    /// Logged outcomes of the other requests, keyed `kind outcome` (`unregister ok`).
+    pub other_outcomes: BTreeMap<String, u64>,
+    /// Newton steps per solve (`solve` requests), as logged.
     pub newton_steps_logged: Percentiles,
     /// Newton steps per solve, replayed.
     pub newton_steps_replayed: Percentiles,
-    /// Histogram of replayed Newton steps.
+    /// Histogram of replayed Newton steps of the solves.
     pub newton_steps_histogram: BTreeMap<u32, u64>,
-    /// Server solve time as logged (µs).
+    /// Server solve time of the solves as logged (µs).
     pub solve_us_logged: Percentiles,
-    /// Solve time in this replay (µs).
+    /// Solve time of the solves in this replay (µs).
     pub solve_us_replayed: Percentiles,
 }
 
@@ -245,18 +265,21 @@ impl Replayer {
         }
     }
 
-    /// Compares a fresh solve with the logged response.
+    /// Compares a fresh solve with the logged response; the solve statistics take the
+    /// answers of `solve` requests only (a register's first solve is counted with it).
     fn compare_solution(&mut self, q: &LogRequest, r: &LogResponse, sol: &fop::Solution, us: f64) {
         self.report.compared += 1;
-        self.steps_logged.push(f64::from(r.newton_steps));
-        self.steps_new.push(f64::from(sol.steps.total()));
-        *self
-            .report
-            .newton_steps_histogram
-            .entry(sol.steps.total())
-            .or_default() += 1;
-        self.us_logged.push(r.solve_ns as f64 / 1e3);
-        self.us_new.push(us);
+        if q.kind == "solve" {
+            self.steps_logged.push(f64::from(r.newton_steps));
+            self.steps_new.push(f64::from(sol.steps.total()));
+            *self
+                .report
+                .newton_steps_histogram
+                .entry(sol.steps.total())
+                .or_default() += 1;
+            self.us_logged.push(r.solve_ns as f64 / 1e3);
+            self.us_new.push(us);
+        }
         let new_out = outcome("ok", sol.status.name(), sol.value);
         if r.code != "ok" {
             self.mismatch(q, "code", outcome(&r.code, &r.status, r.value.0), new_out);
@@ -284,7 +307,41 @@ impl Replayer {
         }
     }
 
+    /// Counts the request and its logged outcome under its kind.
+    fn count(&mut self, q: &LogRequest, r: Option<&LogResponse>) {
+        let report = &mut self.report;
+        report.requests += 1;
+        *report.kinds.entry(q.kind.clone()).or_default() += 1;
+        let outcome = match r {
+            None => "no response".to_string(),
+            Some(r) if r.code == "ok" => r.status.clone(),
+            Some(r) => r.code.clone(),
+        };
+        match q.kind.as_str() {
+            "solve" => {
+                report.solves += 1;
+                *report.statuses.entry(outcome).or_default() += 1;
+            }
+            "register" => {
+                report.registers += 1;
+                *report.register_statuses.entry(outcome).or_default() += 1;
+            }
+            other => {
+                let outcome = if r.is_some_and(|r| r.code == "ok") {
+                    "ok".to_string()
+                } else {
+                    outcome
+                };
+                *report
+                    .other_outcomes
+                    .entry(format!("{other} {outcome}"))
+                    .or_default() += 1;
+            }
+        }
+    }
+
     fn request(&mut self, q: &LogRequest, r: Option<&LogResponse>) {
+        self.count(q, r);
         let Some(r) = r else {
             self.report.unreplayable += 1;
             return;
@@ -393,16 +450,6 @@ pub fn replay_files_with(
         let reqs: Vec<LogRequest> = decode(path, TOPIC_REQUEST, &raw_q)?;
         let resps: Vec<LogResponse> = decode(path, TOPIC_RESPONSE, &raw_r)?;
         let by_id: HashMap<u64, &LogResponse> = resps.iter().map(|r| (r.id, r)).collect();
-        for r in &resps {
-            *rp.report
-                .statuses
-                .entry(if r.code == "ok" {
-                    r.status.clone()
-                } else {
-                    r.code.clone()
-                })
-                .or_default() += 1;
-        }
         for q in &reqs {
             let r = by_id.get(&q.id).copied();
             if let Some(x) = export.as_deref_mut() {
@@ -411,7 +458,6 @@ pub fn replay_files_with(
             if q.carried_over {
                 rp.carried_over(q);
             } else {
-                rp.report.requests += 1;
                 rp.request(q, r);
             }
         }
@@ -448,13 +494,31 @@ pub fn format_report(r: &ReplayReport) -> String {
         };
         let _ = writeln!(s, "file: {} — {line}", f.path.display());
     }
+    let counts = |m: &BTreeMap<String, u64>| {
+        let parts: Vec<String> = m.iter().map(|(k, v)| format!("{k} {v}")).collect();
+        if parts.is_empty() {
+            "none".to_string()
+        } else {
+            parts.join(", ")
+        }
+    };
+    // The same words as the demo's `solves N: STATUSES` line and the export's `kind` column.
+    let _ = writeln!(s, "requests {}: {}", r.requests, counts(&r.kinds));
+    let _ = writeln!(s, "solves {}: {}", r.solves, counts(&r.statuses));
     let _ = writeln!(
         s,
-        "requests {}  compared {}  protocol-only {}  unreplayable {}  mismatches {}",
-        r.requests, r.compared, r.protocol_only, r.unreplayable, r.mismatches
+        "registers {}: {} (each solves its grasp once; not in the solve statistics)",
+        r.registers,
+        counts(&r.register_statuses)
     );
-    let st: Vec<String> = r.statuses.iter().map(|(k, v)| format!("{k} {v}")).collect();
-    let _ = writeln!(s, "logged outcomes: {}", st.join(", "));
+    if !r.other_outcomes.is_empty() {
+        let _ = writeln!(s, "other requests: {}", counts(&r.other_outcomes));
+    }
+    let _ = writeln!(
+        s,
+        "compared {}  protocol-only {}  unreplayable {}  mismatches {}",
+        r.compared, r.protocol_only, r.unreplayable, r.mismatches
+    );
     let p = |label: &str, unit: &str, p: &Percentiles, s: &mut String| {
         let _ = writeln!(
             s,
@@ -462,6 +526,7 @@ pub fn format_report(r: &ReplayReport) -> String {
             p.p50, p.p90, p.p99, p.p999, p.max
         );
     };
+    // Of the solves alone.
     p("Newton steps (logged)", "", &r.newton_steps_logged, &mut s);
     p(
         "Newton steps (replayed)",

@@ -7,13 +7,18 @@
 //! inertial force, and the inertial torque of the yaw motion — in the object frame (where the
 //! contacts are fixed) and asks the daemon for optimal contact forces. The demo reports
 //! round-trip latency, Newton steps and the MCAP file.
+//!
+//! It counts as `fop replay` and the exports do: the *solves* are the controller's `solve`
+//! requests, with their statuses by name; the session's `register` (which solves the grasp
+//! once, cold) and `unregister` are logged too but are not solves.
 
+use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use fop_models::{EARTH_GRAVITY, Hand, Motion, Object, Pose};
 use serde::Serialize;
 
-use crate::client::{Client, ClientOptions, WaitMode};
+use crate::client::{Client, ClientError, ClientOptions, WaitMode};
 use crate::config::{Config, ServerMode};
 use crate::server::Daemon;
 
@@ -127,23 +132,25 @@ pub use fop_log::stats::Percentiles;
 /// What the demo measured.
 #[derive(Clone, Debug, Serialize)]
 pub struct DemoReport {
-    /// Requests sent by the controller.
-    pub requests: usize,
-    /// Requests not answered in time.
+    /// Solve requests sent by the controller (the register and unregister apart).
+    pub solves: usize,
+    /// Solves answered, by status: the solver's status name (`optimal`, …), or the response
+    /// code of a rejected one (`invalid`, …). With [`DemoReport::lost`] they add up to
+    /// [`DemoReport::solves`]; `fop replay` reports the log's solves the same way.
+    pub statuses: BTreeMap<String, usize>,
+    /// Solves not answered in time (the log may still hold a late answer).
     pub lost: usize,
-    /// Responses whose status was not optimal.
-    pub not_optimal: usize,
-    /// Round trip (µs).
+    /// Round trip of the answered solves (µs).
     pub round_trip_us: Percentiles,
-    /// Server-side solve time (µs).
+    /// Server-side solve time of the answered solves (µs).
     pub solve_us: Percentiles,
-    /// Newton steps per solve.
+    /// Newton steps per answered solve.
     pub newton_steps: Percentiles,
     /// Largest contact force (N), over the run.
     pub f_max_peak: f64,
     /// MCAP files written.
     pub files: Vec<std::path::PathBuf>,
-    /// Records logged.
+    /// Records logged: one per request, the register and the unregister included.
     pub records: u64,
     /// Records dropped by the logger.
     pub dropped: u64,
@@ -202,7 +209,8 @@ fn controller(service: &str, opts: &DemoOptions) -> Result<(DemoReport, ()), Str
     let mut rtt = Vec::with_capacity(n);
     let mut solve = Vec::with_capacity(n);
     let mut steps = Vec::with_capacity(n);
-    let (mut lost, mut not_optimal, mut f_peak) = (0, 0, 0.0f64);
+    let mut statuses: BTreeMap<String, usize> = BTreeMap::new();
+    let (mut lost, mut f_peak) = (0, 0.0f64);
     let start = Instant::now();
     for k in 0..n {
         let due = start + period * k as u32;
@@ -218,19 +226,21 @@ fn controller(service: &str, opts: &DemoOptions) -> Result<(DemoReport, ()), Str
                 rtt.push(t0.elapsed().as_secs_f64() * 1e6);
                 solve.push(r.solve_ns as f64 / 1e3);
                 steps.push(f64::from(r.newton_steps));
-                if r.status() != Some(fop::Status::Optimal) {
-                    not_optimal += 1;
-                }
+                let status = r.status().map_or("unknown", fop::Status::name);
+                *statuses.entry(status.to_string()).or_default() += 1;
                 f_peak = f_peak.max(r.f_max);
+            }
+            Err(ClientError::Rejected { code, .. }) => {
+                *statuses.entry(code.name().to_string()).or_default() += 1;
             }
             Err(_) => lost += 1,
         }
     }
     Ok((
         DemoReport {
-            requests: n,
+            solves: n,
+            statuses,
             lost,
-            not_optimal,
             round_trip_us: Percentiles::of(&mut rtt),
             solve_us: Percentiles::of(&mut solve),
             newton_steps: Percentiles::of(&mut steps),

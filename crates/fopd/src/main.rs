@@ -366,18 +366,36 @@ fn demo_cmd(a: &DemoArgs) -> Result<(), String> {
         );
         return Ok(());
     }
+    // The same words as `fop replay`'s `solves N: STATUSES` line.
+    let statuses: Vec<String> = r.statuses.iter().map(|(k, v)| format!("{k} {v}")).collect();
     println!(
-        "  requests {}  lost {}  not optimal {}  peak F_max {:.2} N",
-        r.requests, r.lost, r.not_optimal, r.f_max_peak
+        "  solves {}: {}; lost {}; peak F_max {:.2} N (the session's register and unregister are not solves)",
+        r.solves,
+        if statuses.is_empty() {
+            "none".to_string()
+        } else {
+            statuses.join(", ")
+        },
+        r.lost,
+        r.f_max_peak
     );
     print_pct("round trip", "µs", &r.round_trip_us);
     print_pct("server solve time", "µs", &r.solve_us);
     print_pct("Newton steps", "", &r.newton_steps);
-    println!("  MCAP: {} records, {} dropped", r.records, r.dropped);
+    println!(
+        "  MCAP: {} records (one per request: register, solves, unregister), {} dropped",
+        r.records, r.dropped
+    );
     for f in &r.files {
         println!("  log file: {}", f.display());
     }
-    println!("  (open it in Foxglove; `fop replay <file>` re-solves every request)");
+    println!("  open it in Foxglove, or re-solve every request with `fop replay <file>`;");
+    println!(
+        "  `fop` is the command line: `cargo install --locked --path crates/fop-cli` puts it on PATH,"
+    );
+    println!(
+        "  or `cargo run --release -p fop-cli -- replay <file>` (then `target/release/fop`)"
+    );
     if r.lost > 0 || r.dropped > 0 {
         return Err(format!(
             "{} lost requests, {} dropped records",

@@ -173,7 +173,9 @@ fn replay_reports_value_and_status_differences() {
     assert_eq!(clean.requests, n as u64 + 2);
     assert_eq!(clean.compared, n as u64 + 1);
     assert_eq!(clean.mismatches, 0);
-    assert_eq!(clean.newton_steps_replayed.n, n + 1);
+    // The register's first solve is compared, but the step statistics are of the solves.
+    assert_eq!(clean.newton_steps_replayed.n, n);
+    assert_eq!((clean.registers, clean.solves), (1, n as u64));
 
     let tampered = log.files[0].with_extension("tampered.mcap");
     rewrite(&log.files[0], &tampered, |k, v| {
@@ -195,4 +197,78 @@ fn replay_reports_value_and_status_differences() {
     assert_eq!(r.mismatch_list[1].what, "status");
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(log.files[0].parent().unwrap());
+}
+
+/// Issue 27: the demo, the replay of its log and the export count and name the same things.
+/// The solves are the controller's `solve` requests, with their statuses by name; the
+/// session's register (which solves the grasp once, cold) and unregister are requests but
+/// not solves. (The replay counted the register as a solve, and its cold solve was the
+/// "slowest solve"; the unregister's response added an `unsolved` status.)
+#[test]
+fn the_demo_its_replay_and_its_export_count_the_same_solves() {
+    use fop_log::export::{ExportFormat, Exporter};
+    use fop_log::replay::replay_files_with;
+
+    let (_, dir) = unique("demo-counts");
+    let opts = fopd::demo::DemoOptions {
+        seconds: 0.3,
+        mode: ServerMode::Event,
+        log_dir: dir.clone(),
+        ..fopd::demo::DemoOptions::default()
+    };
+    let demo = fopd::demo::run(&opts).unwrap();
+    assert_eq!(demo.solves, 300);
+    let answered: usize = demo.statuses.values().sum();
+    assert_eq!(answered + demo.lost, demo.solves, "{:?}", demo.statuses);
+    assert_eq!(demo.records, 302, "one record per request: register, solves, unregister");
+
+    let report = replay_files(&demo.files, &ReplayOptions::default()).unwrap();
+    assert_eq!(report.mismatches, 0, "{:?}", report.mismatch_list);
+    assert_eq!(report.requests, demo.records);
+    let kinds: Vec<(&str, u64)> = report.kinds.iter().map(|(k, v)| (k.as_str(), *v)).collect();
+    assert_eq!(kinds, [("register", 1), ("solve", 300), ("unregister", 1)]);
+    assert_eq!(report.solves, demo.solves as u64);
+    assert_eq!(report.registers, 1);
+    assert_eq!(report.statuses.values().sum::<u64>(), report.solves);
+    assert_eq!(report.register_statuses.values().sum::<u64>(), 1);
+    assert!(
+        !report.statuses.contains_key("unsolved"),
+        "the unregister's response is not a solve status: {:?}",
+        report.statuses
+    );
+    // The solve statistics are of the solves alone.
+    assert_eq!(report.newton_steps_logged.n, 300);
+    assert_eq!(report.solve_us_logged.n, 300);
+    if demo.lost == 0 {
+        // Every answer the demo saw is the one in the log: the same statuses by name, the
+        // same slowest solve.
+        let logged: Vec<(String, usize)> = report
+            .statuses
+            .iter()
+            .map(|(k, v)| (k.clone(), *v as usize))
+            .collect();
+        let seen: Vec<(String, usize)> = demo.statuses.clone().into_iter().collect();
+        assert_eq!(logged, seen);
+        assert_eq!(report.solve_us_logged.max, demo.solve_us.max);
+        assert_eq!(report.newton_steps_logged.max, demo.newton_steps.max);
+    }
+
+    let out = dir.join("solves.csv");
+    let mut x = Exporter::create(ExportFormat::Csv, &out, &demo.files, false).unwrap();
+    replay_files_with(&demo.files, &ReplayOptions::default(), Some(&mut x)).unwrap();
+    let summary = x.finish().unwrap();
+    assert_eq!(
+        (summary.rows, summary.registers, summary.solves),
+        (301, 1, 300)
+    );
+    let text = std::fs::read_to_string(&out).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let kind = header.iter().position(|&c| c == "kind").unwrap();
+    let solve_rows = text
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(kind) == Some("solve"))
+        .count();
+    assert_eq!(solve_rows, 300);
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,7 +1,7 @@
 # The acceptance project of the C package: a project outside the repository that finds the
 # installed package with find_package(fop), links it, solves the example problems (and checks
-# them bit for bit against the Rust `fop` command) and counts the fopd client's allocations
-# and locks after registration. scripts/c-package-test.sh copies it out of the tree and runs:
+# them bit for bit against the Rust `fop` command), counts the fopd client's allocations
+# and locks after registration, and builds a program with pkg-config alone. scripts/c-package-test.sh copies it out of the tree and runs:
 #   cmake -S . -B build -DCMAKE_PREFIX_PATH=PREFIX -DFOP_PROBLEMS=DIR -DFOP_CLI=fop \
 #         -DFOPD_SERVICE=NAME
 #   cmake --build build && ctest --test-dir build
@@ -64,6 +64,19 @@ if(FOP_CORPORA AND FOP_CLI)
 endif()
 if(TARGET eigen_overloads)
   add_test(NAME eigen_overloads COMMAND eigen_overloads)
+endif()
+# The pkg-config way, as the README shows it: a C program compiled and linked with
+# `pkg-config --cflags --libs fop` and nothing else (no rpath flag of its own), then run with
+# LD_LIBRARY_PATH unset: the -Wl,-rpath in fop.pc's Libs is what finds libfop.so.
+find_program(PKG_CONFIG_PROGRAM pkg-config)
+if(PKG_CONFIG_PROGRAM)
+  get_filename_component(fop_prefix "${fop_DIR}/../../.." ABSOLUTE)
+  set(pc_program ${CMAKE_BINARY_DIR}/pkg_config_consumer)
+  add_test(NAME pkg_config_build
+    COMMAND sh -c "PKG_CONFIG_PATH='${fop_prefix}/lib/pkgconfig'; export PKG_CONFIG_PATH; exec '${CMAKE_C_COMPILER}' -std=c99 -Wall -Werror '${CMAKE_CURRENT_SOURCE_DIR}/pkg_config.c' $('${PKG_CONFIG_PROGRAM}' --cflags --libs fop) -o '${pc_program}'")
+  set_tests_properties(pkg_config_build PROPERTIES FIXTURES_SETUP pkg_config)
+  add_test(NAME pkg_config_runs_without_LD_LIBRARY_PATH COMMAND env -u LD_LIBRARY_PATH ${pc_program})
+  set_tests_properties(pkg_config_runs_without_LD_LIBRARY_PATH PROPERTIES FIXTURES_REQUIRED pkg_config)
 endif()
 if(FOPD_SERVICE)
   add_test(NAME client_rt_spin COMMAND client_rt ${FOPD_SERVICE} spin 2000)

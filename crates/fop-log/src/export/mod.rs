@@ -4,10 +4,13 @@
 //! request and its logged response, in log order, so it sees exactly the intact records the
 //! replay checked. It writes the **logged** values, not the replayed ones.
 //!
-//! A *solve* is a register or solve request whose logged response has code `ok` (the solver
-//! ran): one row, or one set of ROS 2 messages, per solve. Rejected requests, unregisters and
-//! the registrations a rotated file repeats (`carried_over`) are not solves. A solve's contact
-//! forces are exported only when they hold the object ([`held_forces`]).
+//! An export holds every answer the solver gave: a register or solve request whose logged
+//! response has code `ok` (a [`Solve`] here): one row, or one set of ROS 2 messages, each,
+//! with the request's kind (`register`: the first solve of a grasp; `solve`). The summary
+//! counts the two apart, as the replay report does (its *solves* are the `solve` requests).
+//! Rejected requests, unregisters and the registrations a rotated file repeats
+//! (`carried_over`) are not exported. Contact forces are exported only when they hold the
+//! object ([`held_forces`]).
 //!
 //! | format | what |
 //! |---|---|
@@ -76,12 +79,17 @@ pub enum ExportError {
     },
 }
 
-/// What an export wrote.
+/// What an export wrote, counted as `fop replay` counts: the first solves of `register`
+/// requests apart from the `solve` requests.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct ExportSummary {
     /// The output file.
     pub path: PathBuf,
-    /// Solves exported (rows, or solves in the bag).
+    /// Rows written, or answers in the bag: `registers + solves`.
+    pub rows: u64,
+    /// Of them, the first solves of `register` requests (`kind` `register`).
+    pub registers: u64,
+    /// Of them, the `solve` requests (`kind` `solve`).
     pub solves: u64,
     /// Messages written (ROS 2 bags only; 0 for tables).
     pub messages: u64,

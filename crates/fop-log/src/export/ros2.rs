@@ -76,6 +76,7 @@ pub struct Ros2Export {
     channels: HashMap<String, u16>,
     sequence: HashMap<u16, u32>,
     sessions: HashMap<u64, SessionState>,
+    registers: u64,
     solves: u64,
     messages: u64,
 }
@@ -121,6 +122,7 @@ impl Ros2Export {
             channels: HashMap::new(),
             sequence: HashMap::new(),
             sessions: HashMap::new(),
+            registers: 0,
             solves: 0,
             messages: 0,
         })
@@ -273,7 +275,11 @@ impl Ros2Export {
     }
 
     fn solve(&mut self, session: u64, q: &LogRequest, r: &LogResponse) -> Result<(), ExportError> {
-        self.solves += 1;
+        if q.kind == "register" {
+            self.registers += 1;
+        } else {
+            self.solves += 1;
+        }
         let t_ns = q.t_ns;
         let stamp = Time::from_ns(t_ns);
         let w = q.wrench.map(|n| n.0);
@@ -350,6 +356,8 @@ impl Ros2Export {
         self.guard.commit()?;
         Ok(ExportSummary {
             path: self.path,
+            rows: self.registers + self.solves,
+            registers: self.registers,
             solves: self.solves,
             messages: self.messages,
         })

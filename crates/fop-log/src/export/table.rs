@@ -135,6 +135,7 @@ pub struct TableExport {
     csv: bool,
     rows: Vec<Row>,
     first_ns: Option<u64>,
+    registers: u64,
     solves: u64,
 }
 
@@ -154,6 +155,7 @@ impl TableExport {
             csv,
             rows: Vec::new(),
             first_ns: None,
+            registers: 0,
             solves: 0,
         })
     }
@@ -164,7 +166,11 @@ impl TableExport {
             return Ok(());
         };
         let row = Row::of(s.request, s.response);
-        self.solves += 1;
+        if row.register {
+            self.registers += 1;
+        } else {
+            self.solves += 1;
+        }
         let t0 = *self.first_ns.get_or_insert(row.t_ns);
         if self.csv {
             self.rows.push(row);
@@ -192,6 +198,8 @@ impl TableExport {
         self.guard.commit()?;
         Ok(ExportSummary {
             path: self.path,
+            rows: self.registers + self.solves,
+            registers: self.registers,
             solves: self.solves,
             messages: 0,
         })
