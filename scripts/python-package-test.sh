@@ -3,7 +3,9 @@
 # from PyPI through the build backend), `import fop` from outside the source tree, then the
 # pytest suite of crates/fop-py/tests with every prerequisite required: the fop and fopd
 # binaries (built here), iceoryx2 for the daemon round trip, Ray for the Ray example
-# (FOP_RAY_PROBLEMS problems on a local 2-CPU instance, default 10 000).
+# (FOP_RAY_PROBLEMS problems on a local 2-CPU instance, default 10 000), and the README's Python
+# example run as it stands (crates/fop-py/tests/test_readme.py): the README's `pip install`
+# and `python -c "import fop"` commands are checked here (scripts/readme-commands.py says so).
 #
 # The venv is FOP_PY_VENV (default a new temporary directory); it is removed and made anew.
 # Exits non-zero on any failure.

@@ -277,21 +277,20 @@ def daemon_default(cmd):
     service = f"fop-readme-{os.getpid()}"
     real = f"{cmd} -- run --service {service} --no-log"
     print(f"$ {real}  (until it serves, then SIGINT)", flush=True)
-    proc = subprocess.Popen(["bash", "-c", f"exec {real}"], cwd=REPO, env=ENV, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
-    deadline = time.monotonic() + 120
-    seen = ""
-    os.set_blocking(proc.stderr.fileno(), False)
-    while time.monotonic() < deadline and "serving" not in seen and proc.poll() is None:
-        time.sleep(0.1)
-        seen += proc.stderr.read() or ""
-    proc.send_signal(signal.SIGINT)
-    try:
-        out, err = proc.communicate(timeout=30)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        out, err = proc.communicate()
-    err = seen + (err or "")
+    log = Path(ENV["TMPDIR"]) / "fopd.stderr"
+    with open(log, "w") as err_file:
+        proc = subprocess.Popen(["bash", "-c", f"exec {real}"], cwd=REPO, env=ENV, text=True,
+                                stdout=subprocess.PIPE, stderr=err_file)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None and "serving" not in log.read_text():
+            time.sleep(0.1)
+        proc.send_signal(signal.SIGINT)
+        try:
+            out, _ = proc.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, _ = proc.communicate()
+    err = log.read_text()
     r = Run(cmd, subprocess.CompletedProcess(real, proc.returncode, out, err), 0)
     compiled = [l for l in err.splitlines() if l.strip().startswith("Compiling ")]
     if compiled and not ALLOW_COMPILE:
@@ -302,6 +301,26 @@ def daemon_default(cmd):
     if exit_0(h):
         expect(h, "--foxglove-ws" in h.out and "[default:" in h.out,
                "`fopd run --help` lists every option with its default")
+
+
+def examples(cmd):
+    """The template and the usage examples the README lists under it, each run and checked."""
+    part = README[README.index("## Examples"):]
+    part = part[:part.index("\n## ", 3)]
+    names = re.findall(r"^- `(\w+)`:", part, re.M)
+    each = {"one_grasp": one_grasp, "hand_closure": hand_closure, "controller": controller,
+            "replay_analysis": replay_analysis}
+    if names != list(each):
+        fail(cmd, f"the README lists the examples {names}, checked here are {list(each)}")
+    for name in names:
+        if name in each:
+            each[name](cmd.replace("NAME", name))
+
+
+def fop_c_tests(cmd):
+    r = run(cmd)
+    if exit_0(r):
+        expect(r, "test result: ok" in r.out and "FAILED" not in r.out, "the C interface's tests pass")
 
 
 def example_problems_test(cmd):
@@ -335,11 +354,13 @@ def cargo_install(cmd):
         expect(r, h.returncode == 0 and h.stdout.startswith("fop "), "installs a working `fop`")
 
 
-def elsewhere(script):
+def elsewhere(script, *needles):
+    """A command another script of .ci/run runs: that script must contain `needles`."""
     def check(cmd):
         text = (REPO / script).read_text()
-        if "README" not in text:
-            fail(cmd, f"{script} is said to check this README command but does not read the README")
+        missing = [n for n in needles if n not in text]
+        if missing:
+            fail(cmd, f"{script} is said to run this README command but has no {missing}")
         print(f"$ {cmd}\n  (run by {script}, also part of .ci/run)")
     return check
 
@@ -363,9 +384,8 @@ CHECKS = {
     "cargo run --release -p fop-examples --example one_grasp": one_grasp,
     "cargo test --workspace --release --test example_problems": example_problems_test,
     # Examples.
-    "cargo run --release -p fop-examples --example hand_closure": hand_closure,
-    "cargo run --release -p fop-examples --example controller": controller,
-    "cargo run --release -p fop-examples --example replay_analysis": replay_analysis,
+    "cargo run --release -p fop-examples --example NAME": examples,
+    "cargo test --release -p fop-c": fop_c_tests,
     "cargo run --release --example corpus_stats -- grasp-point.jsonl": exits_0,
     # The command line.
     f"{FOP} solve examples/problems/three-finger-hand.json": solve_three_finger,
@@ -381,10 +401,14 @@ CHECKS = {
     # The daemon.
     "cargo run --release -p fopd": daemon_default,
     # Checked by other scripts of .ci/run.
-    "pip install ./crates/fop-py": elsewhere("scripts/python-package-test.sh"),
-    'pip install "./crates/fop-py[daemon]"': elsewhere("scripts/python-package-test.sh"),
-    'python -c "import fop"': elsewhere("scripts/python-package-test.sh"),
-    'scripts/install-c.sh --prefix "$HOME/.local"': elsewhere("scripts/c-package-test.sh"),
+    "pip install ./crates/fop-py": elsewhere("scripts/python-package-test.sh", "pip install",
+                                              "crates/fop-py[daemon", "test_readme"),
+    'pip install "./crates/fop-py[daemon]"': elsewhere("scripts/python-package-test.sh",
+                                                       "crates/fop-py[daemon"),
+    'python -c "import fop"': elsewhere("scripts/python-package-test.sh", "-c \"import fop"),
+    'scripts/install-c.sh --prefix "$HOME/.local"': elsewhere(
+        "scripts/c-package-test.sh", "scripts/install-c.sh --prefix", "README.md",
+        "pkg_config_runs_without_LD_LIBRARY_PATH"),
     # Not run here.
     "cargo doc --workspace --no-deps --open": not_run("opens a browser; rustdoc runs in the test command's doctests"),
     "cargo build --profile profiling -p fop-cli": not_run("a second, profiling build (scripts/callgrind-solve.sh uses it)"),
@@ -413,7 +437,10 @@ def main():
     tmp = tempfile.mkdtemp(prefix="fop-readme-")
     global ENV
     ENV = dict(os.environ, TMPDIR=tmp)
-    ENV.pop("LD_LIBRARY_PATH", None)
+    # Cargo reruns build scripts that watch PATH (pyo3's) when it differs from the build's, and
+    # a Python launcher (pyenv) may have put its own directory first: .ci/run passes the PATH it
+    # built with.
+    ENV["PATH"] = os.environ.get("FOP_README_PATH", os.environ["PATH"])
     cmds = readme_commands()
     unknown = [c for c in cmds if c not in CHECKS]
     for c in unknown:

@@ -393,12 +393,10 @@ fn demo_cmd(a: &DemoArgs) -> Result<(), String> {
     println!(
         "  `fop` is the command line: `cargo install --locked --path crates/fop-cli` puts it on PATH,"
     );
-    println!(
-        "  or `cargo run --release -p fop-cli -- replay <file>` (then `target/release/fop`)"
-    );
+    println!("  or `cargo run --release -p fop-cli -- replay <file>` (then `target/release/fop`)");
     if r.lost > 0 || r.dropped > 0 {
         return Err(format!(
-            "{} lost requests, {} dropped records",
+            "{} lost solves, {} dropped records",
             r.lost, r.dropped
         ));
     }

@@ -220,7 +220,10 @@ fn the_demo_its_replay_and_its_export_count_the_same_solves() {
     assert_eq!(demo.solves, 300);
     let answered: usize = demo.statuses.values().sum();
     assert_eq!(answered + demo.lost, demo.solves, "{:?}", demo.statuses);
-    assert_eq!(demo.records, 302, "one record per request: register, solves, unregister");
+    assert_eq!(
+        demo.records, 302,
+        "one record per request: register, solves, unregister"
+    );
 
     let report = replay_files(&demo.files, &ReplayOptions::default()).unwrap();
     assert_eq!(report.mismatches, 0, "{:?}", report.mismatch_list);
