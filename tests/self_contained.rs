@@ -60,15 +60,23 @@ fn the_corpora_ship_with_the_repository() {
     }
 }
 
-/// The README opens with the two commands, one per line, in a fenced block.
+/// The README opens with its title and one line, then the two commands, one per line, in a
+/// fenced block (the project's rule since issue 27; before, the block came first).
 #[test]
-fn the_readme_opens_with_the_two_commands() {
+fn the_readme_opens_with_its_title_one_line_and_the_two_commands() {
     let readme =
         std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
-    let lines: Vec<&str> = readme.lines().take(4).collect();
+    let lines: Vec<&str> = readme.lines().take(8).collect();
+    assert!(lines[0].starts_with("# fop"), "the title first: {lines:?}");
+    assert_eq!(lines[1], "", "{lines:?}");
+    assert!(
+        !lines[2].is_empty() && !lines[2].starts_with('#') && !lines[2].starts_with('`'),
+        "one line of text under the title: {lines:?}"
+    );
     assert_eq!(
-        lines,
+        lines[3..],
         [
+            "",
             "```sh",
             "cargo run --release -p fopd -- demo",
             "cargo test --workspace --release",

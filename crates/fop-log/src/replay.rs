@@ -312,9 +312,12 @@ impl Replayer {
         let report = &mut self.report;
         report.requests += 1;
         *report.kinds.entry(q.kind.clone()).or_default() += 1;
+        // What the daemon answered: the solver's status for a register or a solve it ran,
+        // else the response code (`ok` for an unregister, `invalid`, …).
+        let solving = matches!(q.kind.as_str(), "solve" | "register");
         let outcome = match r {
             None => "no response".to_string(),
-            Some(r) if r.code == "ok" => r.status.clone(),
+            Some(r) if r.code == "ok" && solving => r.status.clone(),
             Some(r) => r.code.clone(),
         };
         match q.kind.as_str() {
@@ -327,11 +330,6 @@ impl Replayer {
                 *report.register_statuses.entry(outcome).or_default() += 1;
             }
             other => {
-                let outcome = if r.is_some_and(|r| r.code == "ok") {
-                    "ok".to_string()
-                } else {
-                    outcome
-                };
                 *report
                     .other_outcomes
                     .entry(format!("{other} {outcome}"))
