@@ -131,10 +131,15 @@ pub fn solve_arrays<'py>(
     per_contact(&torsion, "torsion")?;
     per_contact(&max_normal, "max_normal")?;
     per_contact(&min_normal, "min_normal")?;
-    let optional = |a: &'py Option<PyReadonlyArray2<'py, f64>>, name: &str| match a {
-        Some(a) => slice(a.as_slice(), name).map(Some),
-        None => Ok(None),
-    };
+    fn optional<'a>(
+        a: &'a Option<PyReadonlyArray2<'_, f64>>,
+        name: &str,
+    ) -> PyResult<Option<&'a [f64]>> {
+        match a {
+            Some(a) => slice(a.as_slice(), name).map(Some),
+            None => Ok(None),
+        }
+    }
     let tor = optional(&torsion, "torsion")?;
     let max_n = optional(&max_normal, "max_normal")?;
     let min_n = optional(&min_normal, "min_normal")?;

@@ -7,7 +7,7 @@
 //! same arithmetic on another grasp, a lane whose problem ends taking the next at once.
 //! Problems of the same shape (M, contact model, objective) share an engine; mixed input is
 //! grouped, and answers come back in input order. Problems the lanes do not take (mixed point
-//! and soft contacts, rank-deficient geometry, a zero wrench, `Method::Barrier`) go through a
+//! and soft contacts, rank-deficient geometry, a zero wrench, force bounds, `Method::Barrier`) go through a
 //! reused [`Solver`], as does everything with [`BatchSolver::lanes`] off. After each worker
 //! has seen the largest problem of each shape nothing is allocated beyond what the caller
 //! keeps of each answer.

@@ -29,7 +29,8 @@ const LANE_RANK_PIVOT: f64 = 1e-9;
 pub(crate) enum Loaded {
     /// Into the lane: the next step starts it.
     Lane,
-    /// To the one-problem path: (nearly) rank-deficient geometry, or a zero wrench.
+    /// To the one-problem path: (nearly) rank-deficient geometry, a zero wrench, or force
+    /// bounds.
     Elsewhere,
 }
 
@@ -52,6 +53,16 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
             validate_contact(i, c)?;
             self.rot[i][l] = contact_rotation(i, c)?;
             centroid += Vector3::from(c.position);
+        }
+        // Force bounds go to the one-problem path: through the lanes, grasps with bounds
+        // ended undecided (numerical trouble, iteration limit) where the one-problem path
+        // decides them, and depended on their neighbours (issue 24; not yet found).
+        if problem
+            .contacts
+            .iter()
+            .any(|c| c.max_normal.is_some() || c.min_normal.is_some())
+        {
+            return Ok(Loaded::Elsewhere);
         }
         let centroid = centroid / m as f64;
         let l2 = problem

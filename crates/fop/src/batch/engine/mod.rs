@@ -27,7 +27,8 @@
 //!
 //! Problems whose geometry is (nearly) rank-deficient, or whose wrench is zero, are left to
 //! the one-problem path ([`Loaded::Elsewhere`]): its frame rotates null directions out, which
-//! lanes do not.
+//! lanes do not. So are problems with force bounds, for now: through the lanes they ended
+//! undecided where the one-problem path decides them.
 
 mod finish;
 mod init;
