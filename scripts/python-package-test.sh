@@ -2,8 +2,9 @@
 # The Python package: a fresh venv, `pip install ./crates/fop-py[daemon,ray,test]` (maturin
 # from PyPI through the build backend), `import fop` from outside the source tree, then the
 # pytest suite of crates/fop-py/tests with every prerequisite required: the fop and fopd
-# binaries (built here), iceoryx2 for the daemon round trip, Ray for the Ray example
-# (FOP_RAY_PROBLEMS problems on a local 2-CPU instance, default 10 000).
+# binaries (built here), iceoryx2 for the daemon round trip, Ray and pyarrow for the Ray
+# examples (ray_batch.py on Parquet, ray_jsonl.py on JSON Lines: FOP_RAY_PROBLEMS problems
+# each on a local 2-CPU instance, default 10 000).
 #
 # The venv is FOP_PY_VENV (default a new temporary directory); it is removed and made anew.
 # Exits non-zero on any failure.

@@ -1,4 +1,4 @@
-"""examples/python/ray_batch.py on a local Ray cluster (2 CPUs): its output equals `fop solve`
+"""examples/python/ray_jsonl.py on a local Ray cluster (2 CPUs): its output equals `fop solve`
 on the same file, line for line (apart from solve_time_us), bad lines included.
 
 FOP_RAY_PROBLEMS sets the number of generated problems (default 2000; CI runs 10 000)."""
@@ -10,7 +10,7 @@ import sys
 
 from conftest import ROOT, need
 
-SCRIPT = ROOT / "examples" / "python" / "ray_batch.py"
+SCRIPT = ROOT / "examples" / "python" / "ray_jsonl.py"
 
 
 def records(path):
@@ -22,7 +22,7 @@ def records(path):
     return out
 
 
-def test_ray_batch_matches_fop_solve(fop_bin, tmp_path):
+def test_ray_jsonl_matches_fop_solve(fop_bin, tmp_path):
     try:
         import ray  # noqa: F401
     except ImportError:
