@@ -30,6 +30,7 @@ import time
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.dataset
 import ray
 
 import fop
@@ -114,12 +115,12 @@ def solve_columns(batch, rel_tol=1e-3, abs_tol=None, method="auto", threads=None
             (o, np.flatnonzero(inverse == k)) for k, o in enumerate(names)]
     out = None
     for objective, rows in groups:
-        part = {k: (None if v is None else v[rows]) for k, v in args.items()}
+        # The optional arrays go in only when their column exists.
+        part = {k: v[rows] for k, v in args.items() if v is not None}
         got = fop.solve_arrays(
-            part["positions"], part["normals"], part["mu"], part["wrench"],
+            part.pop("positions"), part.pop("normals"), part.pop("mu"), part.pop("wrench"),
             objective=str(objective), rel_tol=rel_tol, abs_tol=abs_tol, method=method,
-            tangents=part["tangents"], torsion=part["torsion"],
-            max_normal=part["max_normal"], min_normal=part["min_normal"], threads=threads,
+            threads=threads, **part,
         )
         error = np.full(len(got["value"]), None, dtype=object)
         for i, message in got["errors"]:
@@ -150,14 +151,13 @@ def score(batch, rel_tol, abs_tol, method, threads):
 def run(path_in, path_out, rel_tol=1e-3, abs_tol=None, method="auto", batch_size=8192,
         cpus_per_task=1):
     """Scores ``path_in`` into the directory ``path_out`` on the connected Ray cluster;
-    returns the number of problems."""
+    returns the number of answers written."""
     if "://" not in path_out and os.path.isdir(path_out) and os.listdir(path_out):
         raise SystemExit(f"ray_batch: {path_out} exists and is not empty; "
                          "write_parquet would add part files to it")
     # Part files numbered in input order.
     ray.data.DataContext.get_current().execution_options.preserve_order = True
     problems = ray.data.read_parquet(path_in)
-    n = problems.count()
     # A Parquet file is one read task, and the batch function runs in that task (operator
     # fusion): blocks of at most batch_size rows spread one file's batches over the CPUs.
     problems = problems.repartition(target_num_rows_per_block=batch_size)
@@ -170,7 +170,9 @@ def run(path_in, path_out, rel_tol=1e-3, abs_tol=None, method="auto", batch_size
                    "threads": cpus_per_task},
     )
     scored.write_parquet(path_out)
-    return n
+    # The rows written, from the part files' metadata (counting the input first would run
+    # the read an extra time).
+    return pyarrow.dataset.dataset(path_out, format="parquet").count_rows()
 
 
 def main(argv=None):

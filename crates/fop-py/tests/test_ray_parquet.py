@@ -51,7 +51,7 @@ def problems(fop_bin, tmp_path, n):
         if k % 5 == 3:  # at most 0.5 N per finger against a load of about 20 N: infeasible
             for c in p["contacts"]:
                 c["max_normal"] = 0.5
-    palm[7]["contacts"][0]["position"] = [1e16, 0, 0]  # rejected by the solver's setup
+    palm[7]["contacts"][0]["position"] = [1e16, 0, 0]  # rejected by the solver's setup: line 10
     jaw = gen("parallel_jaw", n // 5, 25)
     lines = []
     for k, p in enumerate(palm):
@@ -75,7 +75,7 @@ def test_ray_batch_parquet_matches_solve_arrays(fop_bin, tmp_path):
     n = int(os.environ.get("FOP_RAY_PROBLEMS", "2000"))
     jsonl = problems(fop_bin, tmp_path, n)
     ref = subprocess.run([str(fop_bin), "solve", str(jsonl)], capture_output=True, text=True)
-    assert ref.returncode == 2, ref.stderr  # the setup error is an input error
+    assert ref.returncode == 1, ref.stderr  # the one problem with a setup error
     by_line = {r["line"]: r for r in map(json.loads, ref.stdout.splitlines())}
 
     parquet = tmp_path / "in.parquet"
@@ -119,11 +119,11 @@ def test_ray_batch_parquet_matches_solve_arrays(fop_bin, tmp_path):
         error = column(got, "error")
         assert [(i, e) for i, e in enumerate(error) if e is not None] == want["errors"]
 
-        # Decided statuses; the one bad problem (line 8 of the M = 5 file) is an error.
+        # Decided statuses; the one bad problem (line 10, in the M = 5 file) is an error.
         bad = np.flatnonzero(status == "error")
-        assert [int(lines[i]) for i in bad] == ([8] if m == 5 else [])
+        assert [int(lines[i]) for i in bad] == ([10] if m == 5 else [])
         if m == 5:
-            assert error[bad[0]].startswith("setup: contacts[0].position: magnitude above 1e15")
+            assert error[bad[0]].startswith("contacts[0].position: magnitude above 1e15"), error[bad[0]]
         assert set(status[status != "error"]) <= DECIDED
         assert (status == "optimal").sum() > rows // 2
         if m == 5:  # every fifth problem, from the 0.5 N limits
