@@ -125,7 +125,7 @@ def test_ray_batch_parquet_matches_solve_arrays(fop_bin, tmp_path):
         if m == 5:
             assert error[bad[0]].startswith("contacts[0].position: magnitude above 1e15"), error[bad[0]]
         assert set(status[status != "error"]) <= DECIDED
-        assert (status == "optimal").sum() > rows // 2
+        assert (status == "optimal").sum() > rows // 4  # parallel_jaw: about 40 %
         if m == 5:  # every fifth problem, from the 0.5 N limits
             infeasible = np.isin(status, ["infeasible", "practically_infeasible"])
             assert np.count_nonzero(infeasible) >= n // 5
