@@ -6,6 +6,7 @@
 pub mod check;
 pub mod clarabel_ref;
 pub mod corpus;
+pub mod finite_diff;
 pub mod random_grasp;
 pub mod stress;
 

@@ -17,34 +17,36 @@ pub(crate) const RANK_TOL: f64 = 1e-7;
 pub(crate) fn contact_rotation(i: usize, c: &Contact) -> Result<Matrix3<f64>, SetupError> {
     let n = Vector3::from(c.normal);
     let n = n / n.norm();
-    let x = match c.tangent {
-        Some(t) => {
-            let t = Vector3::from(t);
-            let tn = t.norm();
-            let proj = t - n * n.dot(&t);
-            let pn = proj.norm();
-            if tn == 0.0 || pn <= 1e-9 * tn {
-                return Err(SetupError::contact(
-                    i,
-                    Field::Tangent,
-                    "must not be zero or parallel to the normal",
-                ));
-            }
-            proj / pn
-        }
+    let e = tangent_seed(&n, c);
+    let proj = e - n * n.dot(&e);
+    let pn = proj.norm();
+    if c.tangent.is_some() && (e.norm() == 0.0 || pn <= 1e-9 * e.norm()) {
+        return Err(SetupError::contact(
+            i,
+            Field::Tangent,
+            "must not be zero or parallel to the normal",
+        ));
+    }
+    let x = proj / pn;
+    let y = n.cross(&x);
+    Ok(Matrix3::from_columns(&[x, y, n]))
+}
+
+/// The vector the frame's x axis is the projection of (onto the plane orthogonal to the unit
+/// normal `n`): the contact's tangent if given, else the coordinate axis least aligned with
+/// n (deterministic; the first of equals). Kept for derivatives of the frame.
+pub(crate) fn tangent_seed(n: &Vector3<f64>, c: &Contact) -> Vector3<f64> {
+    match c.tangent {
+        Some(t) => Vector3::from(t),
         None => {
-            // Deterministic: the coordinate axis least aligned with n, made orthogonal.
             let k = (0..3)
                 .min_by(|&a, &b| n[a].abs().total_cmp(&n[b].abs()))
                 .unwrap_or(0);
             let mut e = Vector3::zeros();
             e[k] = 1.0;
-            let proj = e - n * n.dot(&e);
-            proj / proj.norm()
+            e
         }
-    };
-    let y = n.cross(&x);
-    Ok(Matrix3::from_columns(&[x, y, n]))
+    }
 }
 
 /// Skew-symmetric [p]× with [p]× v = p × v.

@@ -42,6 +42,7 @@ pub mod batch;
 mod dense;
 pub mod family;
 mod frame;
+pub mod gradient;
 mod lane_soc;
 mod lanes;
 pub mod model;

@@ -52,6 +52,12 @@ pub trait ContactModel<const D: usize>: Copy + Send + Sync + 'static {
     /// Dual-cone tangential measure: y ∈ K* ⇔ `dual_tangential(y)` ≤ y_z/μ.
     fn dual_tangential(&self, y: &SVector<f64, D>) -> f64;
 
+    /// The Euclidean projection Π_{K*}(y) of y onto the dual cone (for the soft model, the
+    /// point [`ContactModel::dual_distance`] measures to, on the cone's boundary). By Moreau's
+    /// decomposition y = Π_{K*}(y) + Π_{−K}(y) with the two parts orthogonal: at an optimum of
+    /// a norm objective it is the friction cone's multiplier (`crate::gradient`).
+    fn dual_projection(&self, y: &SVector<f64, D>) -> SVector<f64, D>;
+
     /// The smallest λ ≥ 0 with y + λe_z ∈ K*.
     fn dual_normal_shift(&self, y: &SVector<f64, D>) -> f64 {
         (self.mu() * self.dual_tangential(y) - y[NORMAL]).max(0.0)
@@ -193,6 +199,23 @@ impl ContactModel<3> for PointContact {
         (y[0] * y[0] + y[1] * y[1]).sqrt()
     }
 
+    /// Closed form: y inside K*, 0 inside the polar −K, else the projection onto the
+    /// boundary ray (ŷ_t, μ)/sqrt(1 + μ²) through y's tangential direction.
+    fn dual_projection(&self, y: &SVector<f64, 3>) -> SVector<f64, 3> {
+        let x = (y[0] * y[0] + y[1] * y[1]).sqrt();
+        let z = y[2];
+        let mu = self.mu;
+        if z >= mu * x {
+            *y
+        } else if mu * z <= -x {
+            SVector::zeros()
+        } else {
+            // (y·d) d with d = (ŷ_t, μ)/sqrt(1 + μ²); x > 0 here.
+            let k = (x + mu * z) / (1.0 + mu * mu);
+            SVector::<f64, 3>::new(k * y[0] / x, k * y[1] / x, k * mu)
+        }
+    }
+
     #[inline(always)]
     fn soc_scale(&self) -> SVector<f64, 3> {
         SVector::<f64, 3>::new(1.0, 1.0, self.mu)
@@ -225,20 +248,26 @@ impl ContactModel<4> for SoftContact {
         (f[0] * f[0] + f[1] * f[1] + self.sigma * f[3] * f[3]).sqrt()
     }
 
-    /// Euclidean projection onto K* = {sqrt(y₁² + y₂² + y₄²/σ) ≤ y_z/μ} by a safeguarded
-    /// Newton iteration on the KKT multiplier (the residual is strictly decreasing in it), then
-    /// the distance to that projected point, nudged into K* so the result is never too small.
+    /// The distance to [`SoftContact::dual_projection`]'s point, which lies in K*, so the
+    /// result is never too small.
     fn dual_distance(&self, y: &SVector<f64, 4>) -> f64 {
+        (y - self.dual_projection(y)).norm()
+    }
+
+    /// Euclidean projection onto K* = {sqrt(y₁² + y₂² + y₄²/σ) ≤ y_z/μ} by a safeguarded
+    /// Newton iteration on the KKT multiplier (the residual is strictly decreasing in it),
+    /// the point nudged onto K* (its normal component recomputed from the others).
+    fn dual_projection(&self, y: &SVector<f64, 4>) -> SVector<f64, 4> {
         let mu = self.mu;
         let w4 = 1.0 / self.sigma; // weight of y₄² in the dual cone
         let t2 = y[0] * y[0] + y[1] * y[1] + w4 * y[3] * y[3];
         let z = y[2];
         if z >= mu * t2.sqrt() {
-            return 0.0;
+            return *y;
         }
         // Polar cone −K: sqrt(y₁² + y₂² + σy₄²) ≤ −μ y_z.
         if -mu * z >= (y[0] * y[0] + y[1] * y[1] + self.sigma * y[3] * y[3]).sqrt() {
-            return y.norm();
+            return SVector::zeros();
         }
         // Boundary point z(ρ): z_k = y_k/(1 + ρ μ² w_k), z_z = y_z/(1 − ρ); find ρ ≥ 0 with
         // F(ρ) = (1 − ρ) μ sqrt(Σ w_k z_k²·(1+ρμ²w_k)²/(1+ρμ²w_k)²…) − y_z = 0, written as
@@ -305,7 +334,7 @@ impl ContactModel<4> for SoftContact {
         let tp = (p[0] * p[0] + p[1] * p[1] + w4 * p[3] * p[3]).sqrt();
         // Put the point exactly on (or inside) the dual cone: z_z = μ·sqrt(…).
         p[2] = mu * tp;
-        (y - p).norm()
+        p
     }
 
     #[inline(always)]

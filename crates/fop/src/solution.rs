@@ -127,6 +127,11 @@ pub struct Solution {
     pub(crate) offsets: Vec<usize>,
     pub(crate) global: Vec<[f64; 6]>,
     pub(crate) cert: Certificate,
+    /// Multipliers α_i (f_z ≤ max_i) and β_i (f_z ≥ min_i) of an optimal answer, normalised
+    /// like `dual`: ∂F*/∂max_i = −α_i and ∂F*/∂min_i = β_i (zero where a contact has no
+    /// such bound).
+    pub(crate) alpha: Vec<f64>,
+    pub(crate) beta: Vec<f64>,
 }
 
 impl Solution {
@@ -146,6 +151,8 @@ impl Solution {
             forces: Vec::new(),
             offsets: Vec::new(),
             global: Vec::new(),
+            alpha: Vec::new(),
+            beta: Vec::new(),
         };
         sol.reset(dims.iter().copied());
         sol
@@ -170,6 +177,10 @@ impl Solution {
         self.cert.upper_multipliers.resize(m, 0.0);
         self.cert.lower_multipliers.clear();
         self.cert.lower_multipliers.resize(m, 0.0);
+        self.alpha.clear();
+        self.alpha.resize(m, 0.0);
+        self.beta.clear();
+        self.beta.resize(m, 0.0);
         self.status = Status::Unsolved;
         self.value = f64::INFINITY;
         self.lower_bound = 0.0;
@@ -192,6 +203,15 @@ impl Solution {
     /// contact applies about its normal (3; zero for point contacts).
     pub fn force_global(&self, i: usize) -> &[f64; 6] {
         &self.global[i]
+    }
+
+    /// The normal-force bound multipliers of an optimal answer, (α, β) per contact, normalised
+    /// like [`Solution::dual`]: α_i ≥ 0 multiplies f_z ≤ max_i and β_i ≥ 0 multiplies
+    /// f_z ≥ min_i, so ∂F*/∂max_i = −α_i and ∂F*/∂min_i = β_i (zero without that bound). With
+    /// `dual` they make the dual point whose bound the solve certified; `crate::gradient`
+    /// reads them. Meaningful only for `Optimal` answers (zeros otherwise).
+    pub fn bound_multipliers(&self) -> (&[f64], &[f64]) {
+        (&self.alpha, &self.beta)
     }
 
     /// Iterator over the local contact forces.

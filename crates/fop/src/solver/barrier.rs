@@ -90,8 +90,8 @@ pub(crate) struct Direction {
 /// The barrier Newton system at the current point, factorised block by block.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Assembled {
-    sums: ReducedSums,
-    rhs: RhsSums,
+    pub sums: ReducedSums,
+    pub rhs: RhsSums,
     /// Σ of the blocks' ∂/∂s (the shared scalar's own part excluded).
     gs: f64,
     /// Σ A_i f_i.
@@ -161,7 +161,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
     }
 
     /// Σ_i ∇_f ψᵀ df_i + ∂_u ψ du_i: the slope of t·c + φ along the step (shared part excluded).
-    fn slope<K: Subproblem>(&self) -> f64 {
+    pub(crate) fn slope<K: Subproblem>(&self) -> f64 {
         let mut s = 0.0;
         for ((dx, du), (g, gu)) in self.step.iter().zip(&self.grad) {
             s += g.dot(dx);
@@ -366,6 +366,7 @@ impl Solver {
                 self.best_bound = self.best_bound.max(bound);
                 if let Some(status) = self.stop_status(value, bound) {
                     self.record_optimal::<K>(value, bound, &(v * k));
+                    self.record_bound_multipliers::<K>(m, k);
                     return Outcome::Done(status);
                 }
                 // Keep t at the value whose central point meets the target (§VI-A), as the

@@ -57,10 +57,12 @@ impl DualParts {
 
 /// Where a dual point's bound multipliers (α_i for f_z ≤ max_i, β_i for f_z ≥ min_i) come
 /// from: the barrier's α_i = 1/(t(max − f_z + shift)), β_i = 1/(t(f_z − min + shift)) at the
-/// current forces. (The primal–dual engine keeps its own, the duals of its bound rows.)
+/// current forces, or the primal–dual engine's, the duals of its bound rows (stored in the
+/// groups' `duals` after a solve).
 #[derive(Clone, Copy, Debug)]
 pub(crate) enum Multipliers {
     Barrier { t: f64, shift: f64 },
+    Stored,
 }
 
 impl<C: ContactModel<D>, const D: usize> Group<C, D> {
@@ -82,6 +84,17 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
                 };
                 (alpha, beta)
             }
+            Multipliers::Stored => self.duals[i],
+        }
+    }
+
+    /// Writes every contact's bound multipliers under `m`, times `k`, into `up` and `lo`
+    /// (indexed by user contact).
+    pub fn write_multipliers(&self, m: Multipliers, k: f64, up: &mut [f64], lo: &mut [f64]) {
+        for i in 0..self.len() {
+            let (alpha, beta) = self.multipliers(i, &self.bounds[i], m);
+            up[self.index[i]] = alpha * k;
+            lo[self.index[i]] = beta * k;
         }
     }
 
@@ -153,6 +166,17 @@ impl Solver {
         };
         let (b, _) = with_mode!(self.objective, K => self.bound_at::<K>(&v, m));
         Some(b * self.unit())
+    }
+
+    /// Records an optimal answer's bound multipliers under `m` in user units, normalised by
+    /// `k` like the dual vector (`Solution::bound_multipliers`).
+    pub(crate) fn record_bound_multipliers<K: Mode>(&mut self, m: Multipliers, k: f64) {
+        let k = k * self.scale.powi(K::DEGREE - 1);
+        let sol = &mut self.solution;
+        self.point
+            .write_multipliers(m, k, &mut sol.alpha, &mut sol.beta);
+        self.soft
+            .write_multipliers(m, k, &mut sol.alpha, &mut sol.beta);
     }
 
     /// Stores v (internal) and the bound multipliers as the certificate in user units.

@@ -37,6 +37,14 @@ pub(crate) struct Group<C, const D: usize> {
     pub rot: Vec<Matrix3<f64>>,
     /// Contact positions (user frame).
     pub pos: Vec<Vector3<f64>>,
+    /// Length of each contact's normal as the user gave it (gradients with respect to the
+    /// normal are for that vector, `crate::gradient`).
+    pub normal_len: Vec<f64>,
+    /// The vector each frame's x axis is projected from (`frame::tangent_seed`).
+    pub seed: Vec<Vector3<f64>>,
+    /// Bound multipliers (α_i, β_i) the primal–dual engine ended with (divided by its τ,
+    /// internal units), for [`crate::solver::certificate::Multipliers::Stored`].
+    pub duals: Vec<(f64, f64)>,
     /// Index of each contact in the user's problem.
     pub index: Vec<usize>,
     /// Current forces (internal units).
@@ -66,6 +74,9 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
             a: Vec::with_capacity(n),
             rot: Vec::with_capacity(n),
             pos: Vec::with_capacity(n),
+            normal_len: Vec::with_capacity(n),
+            seed: Vec::with_capacity(n),
+            duals: Vec::with_capacity(n),
             index: Vec::with_capacity(n),
             f: Vec::with_capacity(n),
             u: Vec::with_capacity(n),
@@ -90,6 +101,9 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         self.a.clear();
         self.rot.clear();
         self.pos.clear();
+        self.normal_len.clear();
+        self.seed.clear();
+        self.duals.clear();
         self.index.clear();
         self.f.clear();
         self.u.clear();
@@ -107,6 +121,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         cone: C,
         rot: Matrix3<f64>,
         pos: Vector3<f64>,
+        (normal_len, seed): (f64, Vector3<f64>),
         a_user: SMatrix<f64, 6, D>,
         max: f64,
         min: f64,
@@ -118,6 +133,9 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
         self.a.push(a_user);
         self.rot.push(rot);
         self.pos.push(pos);
+        self.normal_len.push(normal_len);
+        self.seed.push(seed);
+        self.duals.push((0.0, 0.0));
         self.index.push(index);
         self.f.push(SVector::zeros());
         self.u.push(0.0);

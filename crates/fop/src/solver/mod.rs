@@ -21,19 +21,22 @@
 mod barrier;
 mod certificate;
 mod dense_kkt;
+mod gradients;
 mod group;
 mod line_search;
 mod newton;
 mod objective;
 mod pd;
 mod pd_run;
+pub(crate) mod residual;
 mod subproblem;
+pub(crate) mod vjp;
 
 pub use dense_kkt::NewtonSystem;
 
 use nalgebra::{Matrix6, Vector3, Vector6};
 
-use crate::frame::{Frame, contact_matrix, contact_rotation};
+use crate::frame::{Frame, contact_matrix, contact_rotation, tangent_seed};
 use crate::lanes::Isa;
 use crate::model::{PointContact, SoftContact};
 use crate::problem::{
@@ -213,6 +216,8 @@ impl Solver {
             validate_contact(i, c)?;
             let r = contact_rotation(i, c)?;
             let p = Vector3::from(c.position);
+            let nlen = Vector3::from(c.normal).norm();
+            let seed = tangent_seed(&r.column(2).into_owned(), c);
             let max = c.max_normal.unwrap_or(f64::INFINITY);
             let min = c.min_normal.unwrap_or(f64::NEG_INFINITY);
             if let Some(g) = c.torsion {
@@ -222,6 +227,7 @@ impl Solver {
                     soft_cone(c.mu, g),
                     r,
                     p,
+                    (nlen, seed),
                     contact_matrix::<4>(&r, &p),
                     max,
                     min,
@@ -233,6 +239,7 @@ impl Solver {
                     PointContact { mu: c.mu },
                     r,
                     p,
+                    (nlen, seed),
                     contact_matrix::<3>(&r, &p),
                     max,
                     min,
@@ -308,6 +315,8 @@ impl Solver {
         }
         let r = contact_rotation(index, contact)?;
         let p = Vector3::from(contact.position);
+        let nlen = Vector3::from(contact.normal).norm();
+        let seed = tangent_seed(&r.column(2).into_owned(), contact);
         let max = contact.max_normal.unwrap_or(f64::INFINITY);
         let min = contact.min_normal.unwrap_or(f64::NEG_INFINITY);
         let unchanged = if is_soft {
@@ -317,6 +326,8 @@ impl Solver {
             g.cones[k] = cone;
             g.rot[k] = r;
             g.pos[k] = p;
+            g.normal_len[k] = nlen;
+            g.seed[k] = seed;
             g.a_user[k] = contact_matrix::<4>(&r, &p);
             let same = same && g.bounds_user[k] == (max, min);
             g.bounds_user[k] = (max, min);
@@ -328,6 +339,8 @@ impl Solver {
             g.cones[k] = cone;
             g.rot[k] = r;
             g.pos[k] = p;
+            g.normal_len[k] = nlen;
+            g.seed[k] = seed;
             g.a_user[k] = contact_matrix::<3>(&r, &p);
             let same = same && g.bounds_user[k] == (max, min);
             g.bounds_user[k] = (max, min);
@@ -515,6 +528,8 @@ impl Solver {
             self.solution.value = 0.0;
             self.solution.lower_bound = 0.0;
             self.solution.dual = [0.0; 6];
+            self.solution.alpha.fill(0.0);
+            self.solution.beta.fill(0.0);
             return Status::Optimal;
         }
         let method = self.settings.method;
@@ -643,6 +658,12 @@ impl Solver {
 
     fn finish(&mut self, status: Status) {
         self.solution.status = status;
+        if status != Status::Optimal {
+            // Only an optimal answer's multipliers mean anything (and a zero-wrench answer's
+            // are zero).
+            self.solution.alpha.fill(0.0);
+            self.solution.beta.fill(0.0);
+        }
         let scale = self.scale;
         let value = with_mode!(self.objective, K => self.current_value::<K>()) * self.unit();
         let best = self.best_bound * self.unit();

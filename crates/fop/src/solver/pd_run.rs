@@ -5,6 +5,7 @@ use nalgebra::Vector6;
 
 use crate::solution::Status;
 use crate::solver::barrier::ETA;
+use crate::solver::certificate::Multipliers;
 use crate::solver::objective::Mode;
 use crate::solver::pd::{Contacts, Outcome, Problem, Rules};
 use crate::solver::{NewtonSystem, Solver};
@@ -111,10 +112,43 @@ impl Solver {
                     }
                 }
                 self.record_optimal::<K>(out.value, out.bound, &out.dual);
+                self.record_engine_bound_duals::<K>(&out);
             }
             _ => {}
         }
         out.status
+    }
+
+    /// The bound multipliers of an optimal answer (`Solution::bound_multipliers`): the last
+    /// iterate's bound-row duals over τ, normalised as that iterate's dual point y/τ is (its
+    /// bound is the answer's whenever the last iterate proved the best bound, as at the end
+    /// of a converging run).
+    fn record_engine_bound_duals<K: Mode>(&mut self, out: &Outcome) {
+        let bounded = |g: &[(f64, f64)]| g.iter().any(|b| b.0.is_finite() || b.1.is_finite());
+        if !(bounded(&self.point.bounds_user) || bounded(&self.soft.bounds_user)) {
+            return; // no bound anywhere: the multipliers stay zero
+        }
+        let tau = out.tau;
+        if !(tau > 0.0 && tau.is_finite()) {
+            return;
+        }
+        for soft in [false, true] {
+            let n = if soft {
+                self.soft.len()
+            } else {
+                self.point.len()
+            };
+            for i in 0..n {
+                let d = self.engines.bound_duals(self.objective, soft, i, tau);
+                if soft {
+                    self.soft.duals[i] = d;
+                } else {
+                    self.point.duals[i] = d;
+                }
+            }
+        }
+        let (_, k) = self.bound_at::<K>(&out.y_over_tau, Multipliers::Stored);
+        self.record_bound_multipliers::<K>(Multipliers::Stored, k);
     }
 
     /// One cold run of the engine at the current scale; its iterations are counted.

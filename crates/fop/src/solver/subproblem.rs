@@ -298,6 +298,100 @@ fn phase1_reg(t: f64) -> f64 {
     PHASE1_REG / t
 }
 
+/// The barrier terms of the infeasibility residual (`residual.rs`): each contact's cone, its
+/// bounds and the force limit −log(L² − ‖f_i‖²), with L passed as the shared scalar `s`
+/// (which this subproblem does not otherwise have). Its objective ½t‖Σ A_i f_i + w‖² couples
+/// the contacts through A only and is handled by the residual's own Newton step.
+pub(crate) struct ForceLimited;
+
+impl Subproblem for ForceLimited {
+    const SHARED: bool = false;
+    const LOCAL: bool = false;
+    const THETA_OBJECTIVE: f64 = 2.0;
+    const THETA_SHARED: f64 = 0.0;
+
+    #[inline(always)]
+    fn interior<C: ContactModel<D>, const D: usize>(
+        cone: &C,
+        b: &Bounds,
+        f: &SVector<f64, D>,
+        _u: f64,
+        s: f64,
+    ) -> bool {
+        cone.interior(f) && bounds_interior(b, f[NORMAL], 0.0) && f.norm_squared() < s * s
+    }
+
+    #[inline(always)]
+    fn block<C: ContactModel<D>, const D: usize>(
+        cone: &C,
+        b: &Bounds,
+        f: &SVector<f64, D>,
+        _u: f64,
+        s: f64,
+        _t: f64,
+    ) -> BlockDerivs<D> {
+        let mut d = BlockDerivs::zero();
+        cone.add_barrier(f, &mut d.g, &mut d.h);
+        add_bounds(b, f[NORMAL], &mut d);
+        let (g, h, _, _, _) = epigraph(f, s);
+        d.g += g;
+        d.h += h;
+        d
+    }
+
+    #[inline(always)]
+    fn max_step<C: ContactModel<D>, const D: usize>(
+        cone: &C,
+        b: &Bounds,
+        f: &SVector<f64, D>,
+        df: &SVector<f64, D>,
+        _u: f64,
+        _du: f64,
+        s: f64,
+        _ds: f64,
+    ) -> f64 {
+        base_max_step(cone, b, f, df, f[NORMAL], df[NORMAL], 0.0, 0.0)
+            .min(epigraph_max_step(f, df, s, 0.0))
+    }
+
+    #[inline(always)]
+    fn shared_max_step(_s: f64, _ds: f64) -> f64 {
+        f64::INFINITY
+    }
+
+    #[inline(always)]
+    fn value_change<C: ContactModel<D>, const D: usize>(
+        cone: &C,
+        b: &Bounds,
+        f: &SVector<f64, D>,
+        df: &SVector<f64, D>,
+        _u: f64,
+        _du: f64,
+        s: f64,
+        _ds: f64,
+        _t: f64,
+        gamma: f64,
+    ) -> f64 {
+        base_change(cone, b, f, df, f[NORMAL], df[NORMAL], 0.0, 0.0, gamma)
+            + epigraph_change(f, df, s, 0.0, gamma)
+    }
+
+    #[inline(always)]
+    fn shared_value_change(_s: f64, _ds: f64, _t: f64, _gamma: f64) -> f64 {
+        0.0
+    }
+
+    #[inline(always)]
+    fn shared_terms(_s: f64, _t: f64) -> (f64, f64) {
+        (0.0, 0.0)
+    }
+
+    #[inline(always)]
+    fn shared_interior(_s: f64) -> bool {
+        true
+    }
+}
+
 /// Phase I (§VI-B): minimise s subject to f_i + s e_z ∈ K_i, bounds relaxed by s, s > −1.
 pub(crate) struct PhaseOne;
 

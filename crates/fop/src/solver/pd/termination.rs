@@ -95,6 +95,9 @@ pub(crate) struct Outcome {
     pub best_bound: f64,
     /// y/τ of the last iterate.
     pub y_over_tau: Vector6<f64>,
+    /// τ of the last iterate (the bound rows' duals divided by it are the multipliers that
+    /// go with `y_over_tau`).
+    pub tau: f64,
 }
 
 impl<const NP: usize, const NS: usize> Engine<NP, NS> {
@@ -110,6 +113,7 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
             feasible_forces: false,
             best_bound: self.best_bound,
             y_over_tau: self.g.y / self.g.tau,
+            tau: self.g.tau,
         }
     }
 
