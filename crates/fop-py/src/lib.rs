@@ -7,6 +7,7 @@
 //! - [`solve`]: `solve`, `Solver` (warm starts), `solve_batch` (threads, GIL released).
 //! - [`arrays`]: `solve_arrays`, the grasp-planner path: arrays in, arrays out, no Python
 //!   object per problem.
+//! - [`gradients`]: the gradients of `solve_arrays(..., gradients=True)`.
 //! - [`family`]: `force_closure`, `worst_case`.
 //! - [`convert`]: argument checking shared by all of them.
 //!
@@ -17,6 +18,7 @@ use pyo3::prelude::*;
 mod arrays;
 mod convert;
 mod family;
+mod gradients;
 mod solution;
 mod solve;
 mod types;
@@ -64,6 +66,7 @@ fn _fop(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(solve::solve, m)?)?;
     m.add_function(wrap_pyfunction!(solve::solve_batch, m)?)?;
     m.add_function(wrap_pyfunction!(arrays::solve_arrays, m)?)?;
+    m.add_function(wrap_pyfunction!(gradients::value_gradients_arrays, m)?)?;
     m.add_function(wrap_pyfunction!(family::force_closure, m)?)?;
     m.add_function(wrap_pyfunction!(family::worst_case, m)?)?;
     m.add("STATUS_NAMES", arrays::status_names())?;

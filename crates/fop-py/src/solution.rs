@@ -186,6 +186,23 @@ impl PySolution {
         })
     }
 
+    /// The gradients of the optimal value F* with respect to `problem`'s data (the problem
+    /// this solution answers), by the envelope theorem at the certified primal-dual pair (no
+    /// further solve): a dict with `d_value_d_positions` (M, 3), `d_value_d_normals` (M, 3)
+    /// (perpendicular to the normals: only their direction matters), `d_value_d_mu`,
+    /// `d_value_d_torsion`, `d_value_d_max_normal`, `d_value_d_min_normal` (M,) (0 where a
+    /// contact has no such datum), `d_value_d_wrench` (6,) (the dual vector) and
+    /// `differentiable` (False where F* may have a kink: the gradient is then a valid
+    /// one-sided combination). NaN unless the solve ended "optimal". ValueError if the
+    /// problem does not fit the solution.
+    fn gradients<'py>(
+        &self,
+        py: Python<'py>,
+        problem: PyRef<'py, crate::types::PyProblem>,
+    ) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+        crate::gradients::solution_gradients(py, self.sol(), &problem.problem)
+    }
+
     /// (6,): the dual vector v (NaN for "error").
     #[getter]
     fn dual<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {

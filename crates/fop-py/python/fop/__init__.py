@@ -92,6 +92,7 @@ def solve_arrays(
     tangents: Any = None,
     max_newton_steps: int = 200,
     threads: Optional[int] = None,
+    gradients: bool = False,
 ) -> Dict[str, Any]:
     """Solves N grasps of M point contacts given as arrays: the grasp-planner path.
 
@@ -112,6 +113,17 @@ def solve_arrays(
     - ``newton_steps`` (N,) uint32;
     - ``errors``: a list of ``(index, message)`` for the "error" problems (empty if none).
       One bad grasp does not stop the batch.
+
+    With ``gradients=True`` the dict also holds the gradients of the optimal value F* of
+    every optimal row (envelope theorem at the certified primal-dual pair, O(M) per row, no
+    extra solve; see ``fop::gradient``), NaN in rows that are not optimal:
+
+    - ``d_value_d_positions`` (N, M, 3), ``d_value_d_normals`` (N, M, 3) (for the normals as
+      given: perpendicular to them), ``d_value_d_mu`` (N, M), ``d_value_d_wrench`` (N, 6)
+      (equal to ``dual``);
+    - ``differentiable`` (N,) bool: False where F* may have a kink (a degenerate dual, forces
+      that are not unique, a weakly active constraint); the gradient is then a valid
+      one-sided combination (for the wrench, a subgradient).
 
     Wrong shapes or dtypes raise ``ValueError`` naming the argument and the expected shape.
     """
@@ -153,4 +165,21 @@ def solve_arrays(
         threads,
     )
     out["status"] = _STATUS_ARRAY[out["code"]]
+    if gradients:
+        out.update(
+            _fop._value_gradients_arrays(
+                pos,
+                nor,
+                mu_arr,
+                w,
+                tan,
+                objective,
+                out["code"],
+                out["value"],
+                out["lower_bound"],
+                out["forces"],
+                out["dual"],
+                threads,
+            )
+        )
     return out

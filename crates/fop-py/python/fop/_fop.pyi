@@ -1,6 +1,6 @@
 """Type stubs of the extension module fop._fop (re-exported by the package fop)."""
 
-from typing import Iterable, Optional, Sequence, Tuple, Union
+from typing import Any, Iterable, Optional, Sequence, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -142,6 +142,8 @@ class Solution:
         """(M, 6) global force, then moment τ·n."""
     def force(self, i: int) -> FloatArray:
         """(3,) or, for a soft contact, (4,) local force of contact i."""
+    def gradients(self, problem: Problem) -> dict:
+        """∂F*/∂θ for the solved problem's data (NaN unless optimal)."""
     @property
     def dual(self) -> FloatArray: ...
     @property
@@ -238,6 +240,20 @@ def _solve_arrays(
     abs_tol: Optional[float] = None,
     method: str = "auto",
     max_newton_steps: int = 200,
+    threads: Optional[int] = None,
+) -> dict: ...
+def _value_gradients_arrays(
+    positions: FloatArray,
+    normals: FloatArray,
+    mu: FloatArray,
+    wrenches: FloatArray,
+    tangents: Optional[FloatArray],
+    objective_name: str,
+    code: Any,
+    value: FloatArray,
+    lower_bound: FloatArray,
+    forces: FloatArray,
+    dual: FloatArray,
     threads: Optional[int] = None,
 ) -> dict: ...
 def force_closure(

@@ -68,14 +68,24 @@
 //! [`VJP_REL_GAP`] (the interior-point solution at a tight tolerance), through the final
 //! factor of its O(M) block elimination. On a nondegenerate grasp its error is of the order
 //! of that gap times the grasp's conditioning; at kinks it is the derivative of the smoothed
-//! (analytic-centre) forces.
+//! (analytic-centre) forces. Measured in `tests/gradients.rs`: against finite differences of
+//! the smoothed forces themselves it agrees to the differences' own precision (≤ 1e-6 of the
+//! scale); against finite differences of the certified optimal forces (solves at 1e-10) on
+//! the corpora's nondegenerate grasps, the error is 1.4e-5 of the scale at the median, 3.4e-3
+//! at the 99th percentile and 1.3e-2 at worst (grasps whose optimal forces are nearly flat
+//! in some direction, where the central point and the optimum move apart).
+//!
+//! # Arrays and stored answers
+//! [`value_gradients`] takes a [`Solution`](crate::Solution) kept apart from its solver and
+//! [`value_gradients_of`] an answer given as plain arrays ([`AnswerData`]): the Python
+//! `solve_arrays(..., gradients=True)` computes its gradients that way, after the solves.
 
 mod degeneracy;
 mod value;
 
 pub use crate::solver::residual::{Residual, ResidualOptions};
 pub use crate::solver::vjp::{VJP_REL_GAP, VjpInfo, VjpOptions};
-pub use value::value_gradients;
+pub use value::{AnswerData, value_gradients, value_gradients_of};
 pub(crate) use value::{ContactPair, envelope};
 
 use std::fmt;

@@ -252,3 +252,85 @@ pub fn value_gradients(
     out.wrench = solution.dual;
     Ok(info)
 }
+
+/// An optimal answer given as plain data (array interfaces, answers stored apart from any
+/// [`Solution`]): what [`value_gradients_of`] reads.
+#[derive(Clone, Copy, Debug)]
+pub struct AnswerData<'a> {
+    /// The local forces, packed in contact order (3 entries per point contact, 4 per soft).
+    pub forces: &'a [f64],
+    /// The dual vector ([`Solution::dual`]).
+    pub dual: [f64; 6],
+    /// The bound multipliers ([`Solution::bound_multipliers`]), one per contact, or empty
+    /// when no contact has a normal-force bound (then all zero).
+    pub max_multipliers: &'a [f64],
+    /// The lower-bound multipliers, as `max_multipliers`.
+    pub min_multipliers: &'a [f64],
+    /// The solve's relative gap ([`Solution::relative_gap`]): the scale the kink tests
+    /// judge at.
+    pub relative_gap: f64,
+}
+
+/// [`value_gradients`] for an optimal answer given as [`AnswerData`] (status not checked:
+/// the caller passes optimal answers only). Allocates nothing once `out` is sized.
+/// Errors: sizes that do not fit the problem, or a contact the solver would reject.
+pub fn value_gradients_of(
+    problem: &Problem,
+    answer: &AnswerData<'_>,
+    out: &mut Gradients,
+) -> Result<GradientInfo, GradientError> {
+    let m = problem.contacts.len();
+    let dims: usize = problem.contacts.iter().map(|c| c.dim()).sum();
+    if answer.forces.len() != dims {
+        return Err(GradientError::Size("forces", dims, answer.forces.len()));
+    }
+    for (what, b) in [
+        ("max_multipliers", answer.max_multipliers),
+        ("min_multipliers", answer.min_multipliers),
+    ] {
+        if !b.is_empty() && b.len() != m {
+            return Err(GradientError::Size(what, m, b.len()));
+        }
+    }
+    for (i, c) in problem.contacts.iter().enumerate() {
+        contact_rotation(i, c).map_err(GradientError::Setup)?;
+    }
+    // Offsets: i·d when every contact has dimension d, else a prefix sum (mixed models).
+    let d0 = problem.contacts.first().map_or(3, |c| c.dim());
+    let uniform = problem.contacts.iter().all(|c| c.dim() == d0);
+    let offset = |i: usize| {
+        if uniform {
+            i * d0
+        } else {
+            problem.contacts[..i].iter().map(|c| c.dim()).sum()
+        }
+    };
+    let bound = |b: &[f64], i: usize| if b.is_empty() { 0.0 } else { b[i] };
+    out.resize(m);
+    let v = Vector6::from(answer.dual);
+    let info = envelope(
+        problem.objective,
+        &v,
+        m,
+        answer.relative_gap,
+        |i| {
+            let c = &problem.contacts[i];
+            let o = offset(i);
+            ContactPair {
+                pos: Vector3::from(c.position),
+                rot: contact_rotation(i, c).unwrap_or_else(|_| Matrix3::identity()),
+                normal_len: Vector3::from(c.normal).norm(),
+                mu: c.mu,
+                torsion: c.torsion,
+                max: c.max_normal.unwrap_or(f64::INFINITY),
+                min: c.min_normal.unwrap_or(f64::NEG_INFINITY),
+                force: &answer.forces[o..o + c.dim()],
+                alpha: bound(answer.max_multipliers, i),
+                beta: bound(answer.min_multipliers, i),
+            }
+        },
+        |i, g| out.contacts[i] = *g,
+    );
+    out.wrench = answer.dual;
+    Ok(info)
+}

@@ -148,7 +148,12 @@ impl Solver {
                 self.point.slope::<ForceLimited>() + self.soft.slope::<ForceLimited>() + r.dot(&w);
             let value = 0.5 * (r.norm_squared() + null2);
             let done_t = theta / t <= REL_GAP * value || value <= 0.5 * ZERO_RESIDUAL.powi(2);
-            if -slope <= if done_t { CENTRED_FINAL } else { CENTRED } {
+            // At the last t the decrement² λ² (≈ t × the point's suboptimality in ½‖r‖²)
+            // has a roundoff floor that grows with t: ask for a suboptimality of 1e-3 of the
+            // gap instead of an absolute λ² the arithmetic may never reach.
+            let final_floor = CENTRED_FINAL.max(1e-3 * REL_GAP * t * value);
+            let centred = -slope <= if done_t { final_floor } else { CENTRED };
+            if centred {
                 if !done_t {
                     t *= T_GROWTH;
                     continue;
@@ -171,7 +176,9 @@ impl Solver {
                 .min(self.soft.max_step::<ForceLimited>(s, 0.0));
             let mut gamma = if gmax > 1.0 { 1.0 } else { 0.99 * gmax };
             let aw2 = w.norm_squared() / t;
-            loop {
+            // A polishing step (decrement at its roundoff floor) is taken in full: the value's
+            // change is then roundoff too and cannot pass a sufficient-decrease test.
+            while !centred {
                 let change = self.point.value_change::<ForceLimited>(gamma, s, 0.0, t)
                     + self.soft.value_change::<ForceLimited>(gamma, s, 0.0, t)
                     + gamma * r.dot(&w)
@@ -181,8 +188,21 @@ impl Solver {
                 }
                 gamma *= LS_BETA;
                 if gamma < 1e-14 {
+                    break;
+                }
+            }
+            if gamma < 1e-14 {
+                // No decrease to be had along the Newton step: the point is centred to the
+                // precision its value can be computed at (a nearly flat ψ far below the
+                // tolerance), unless the decrement says otherwise.
+                if -slope > CENTRED {
                     return Err(GradientError::NotConverged("the residual's line search"));
                 }
+                if done_t {
+                    break;
+                }
+                t *= T_GROWTH;
+                continue;
             }
             self.point.take_step(gamma);
             self.soft.take_step(gamma);

@@ -1,0 +1,108 @@
+"""solve_arrays(..., gradients=True): the gradients of F* against central finite differences
+of solve_arrays itself at 1e-10, ∂F*/∂w equal to the dual vector, NaN rows where a problem
+is not optimal, normal gradients perpendicular to the normals."""
+
+import numpy as np
+import pytest
+
+import fop
+from test_batch import random_grasps
+
+KEYS = ("d_value_d_positions", "d_value_d_normals", "d_value_d_mu", "d_value_d_wrench")
+
+
+def values(positions, normals, mu, wrenches, objective):
+    out = fop.solve_arrays(positions, normals, mu, wrenches, objective=objective, rel_tol=1e-10)
+    return np.where(out["status"] == "optimal", out["value"], np.nan)
+
+
+@pytest.mark.parametrize("objective", fop.OBJECTIVES)
+def test_gradients_match_central_differences(objective):
+    n, m = 40, 4
+    positions, normals, mu, wrenches = random_grasps(n, m, seed=5)
+    out = fop.solve_arrays(positions, normals, mu, wrenches, objective=objective, rel_tol=1e-10, gradients=True)
+    ok = (out["status"] == "optimal") & out["differentiable"]
+    assert ok.sum() >= 5, f"{ok.sum()} differentiable optimal rows"
+    value = out["value"]
+    compared = kinks = 0
+    for name, arr, h in [("positions", positions, 1e-6), ("normals", normals, 1e-6), ("mu", mu, 1e-6),
+                         ("wrenches", wrenches, 1e-5)]:
+        key = {"positions": "d_value_d_positions", "normals": "d_value_d_normals", "mu": "d_value_d_mu",
+               "wrenches": "d_value_d_wrench"}[name]
+        for idx in np.ndindex(arr.shape[1:]):
+            args = {"positions": positions, "normals": normals, "mu": mu, "wrenches": wrenches}
+            plus = {k: v.copy() for k, v in args.items()}
+            minus = {k: v.copy() for k, v in args.items()}
+            plus[name][(slice(None),) + idx] += h
+            minus[name][(slice(None),) + idx] -= h
+            fp = values(plus["positions"], plus["normals"], plus["mu"], plus["wrenches"], objective)
+            fm = values(minus["positions"], minus["normals"], minus["mu"], minus["wrenches"], objective)
+            central = (fp - fm) / (2 * h)
+            forward, backward = (fp - value) / h, (value - fm) / h
+            kink = np.abs(forward - backward) > 0.02 * np.maximum(np.abs(central), 1e-3 * value)
+            use = ok & np.isfinite(central) & ~kink
+            kinks += int((ok & kink).sum())
+            got = out[key][(slice(None),) + idx]
+            # Scale of the entry: F* over the datum's natural unit (5 cm grasps, unit normals).
+            unit = {"positions": 0.05, "normals": 1.0, "mu": 1.0, "wrenches": 1.0}[name]
+            scale = value / unit if name != "wrenches" else np.ones_like(value)
+            err = np.abs(got - central) / scale
+            assert np.all(err[use] <= 1e-4), f"{objective} {name}{idx}: worst {err[use].max():.2e}"
+            compared += int(use.sum())
+    assert compared >= 10 * ok.sum(), f"{compared} entries compared, {kinks} kinks"
+
+
+def test_wrench_gradient_is_the_dual_and_non_optimal_rows_are_nan():
+    positions, normals, mu, wrenches = random_grasps(300, 4, seed=1)
+    normals[7, 2] = 0.0  # a setup error
+    out = fop.solve_arrays(positions, normals, mu, wrenches, rel_tol=1e-6, gradients=True)
+    opt = out["status"] == "optimal"
+    assert opt.any() and (~opt).any()
+    assert out["d_value_d_positions"].shape == (300, 4, 3) and out["d_value_d_normals"].shape == (300, 4, 3)
+    assert out["d_value_d_mu"].shape == (300, 4) and out["d_value_d_wrench"].shape == (300, 6)
+    np.testing.assert_array_equal(out["d_value_d_wrench"][opt], out["dual"][opt])
+    for k in KEYS:
+        assert np.isfinite(out[k][opt]).all(), k
+        assert np.isnan(out[k][~opt]).all(), k
+    assert not out["differentiable"][~opt].any()
+    # Only the normal's direction matters.
+    dots = np.einsum("nmk,nmk->nm", out["d_value_d_normals"][opt], normals[opt])
+    assert np.abs(dots).max() <= 1e-9 * np.abs(out["d_value_d_normals"][opt]).max()
+    # The plain call has the same answers and no gradients.
+    plain = fop.solve_arrays(positions, normals, mu, wrenches, rel_tol=1e-6)
+    assert not any(k in plain for k in KEYS)
+    np.testing.assert_array_equal(plain["value"], out["value"])
+
+
+def test_solution_gradients_match_solve_arrays_and_central_differences():
+    positions, normals, mu, wrenches = random_grasps(30, 4, seed=9)
+    out = fop.solve_arrays(positions, normals, mu, wrenches, rel_tol=1e-10, gradients=True)
+    checked = 0
+    for i in range(30):
+        p = fop.Problem([fop.Contact(positions[i, j], normals[i, j], mu[i, j]) for j in range(4)], wrenches[i])
+        s = fop.solve(p, rel_tol=1e-10)
+        g = s.gradients(p)
+        if s.status != "optimal":
+            assert np.isnan(g["d_value_d_positions"]).all() and not g["differentiable"]
+            continue
+        np.testing.assert_allclose(g["d_value_d_positions"], out["d_value_d_positions"][i], rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(g["d_value_d_wrench"], s.dual)
+        assert g["d_value_d_torsion"].shape == (4,) and not g["d_value_d_torsion"].any()
+        if not g["differentiable"]:
+            continue
+        # One position component by central differences.
+        h = 1e-6
+        q = positions[i].copy()
+        q[0, 0] += h
+        fp = fop.solve(fop.Problem([fop.Contact(q[j], normals[i, j], mu[i, j]) for j in range(4)], wrenches[i]),
+                       rel_tol=1e-10).value
+        q[0, 0] -= 2 * h
+        fm = fop.solve(fop.Problem([fop.Contact(q[j], normals[i, j], mu[i, j]) for j in range(4)], wrenches[i]),
+                       rel_tol=1e-10).value
+        assert abs(g["d_value_d_positions"][0, 0] - (fp - fm) / (2 * h)) <= 1e-4 * s.value / 0.05
+        checked += 1
+    assert checked >= 3
+    with pytest.raises(ValueError, match="problem"):
+        p = fop.Problem([fop.Contact(positions[0, j], normals[0, j], mu[0, j]) for j in range(3)], wrenches[0])
+        fop.solve(fop.Problem([fop.Contact(positions[0, j], normals[0, j], mu[0, j]) for j in range(4)],
+                              wrenches[0])).gradients(p)
