@@ -10,7 +10,7 @@
 use nalgebra::{SVector, Vector6};
 
 use crate::lane_soc::lane;
-use crate::lanes::W;
+use crate::lanes::{F, W};
 use crate::model::{Bounds, ContactModel, NORMAL};
 use crate::solution::Status;
 use crate::solver::certificate::{CERT_TOL, DualParts};
@@ -23,15 +23,15 @@ use crate::solver::pd::vars::Chunk;
 use crate::solver::pd::walks::Contacts;
 
 /// Corrections onto equilibrium and into the cones tried for a certified primal point.
-const CERTIFY_ROUNDS: usize = 4;
+pub(crate) const CERTIFY_ROUNDS: usize = 4;
 /// Relative margin by which a certified point's normal forces sit inside their cones.
-const CERTIFY_MARGIN: f64 = 4.0 * f64::EPSILON;
+pub(crate) const CERTIFY_MARGIN: f64 = 4.0 * f64::EPSILON;
 /// Equilibrium residual (relative to the wrench and the forces, internal units) a certified
 /// point may have: far below any tolerance's effect on the value, far above roundoff.
-const CERTIFY_RESIDUAL: f64 = 1e-12;
+pub(crate) const CERTIFY_RESIDUAL: f64 = 1e-12;
 /// A primal point is built only when the method's own gap is within this many target gaps
 /// (or an early-exit target could be met): before that it cannot certify the tolerance.
-const CERTIFY_GAP: f64 = 4.0;
+pub(crate) const CERTIFY_GAP: f64 = 4.0;
 /// Holding forces this many times the wrench (internal units: the wrench has norm one) are
 /// infeasible for all practical purposes: a solve that proves every holding force at least
 /// this large reports `PracticallyInfeasible` rather than an optimum.
@@ -152,12 +152,13 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
         }
         let limit = PRACTICAL_LIMIT.powi(K::DEGREE);
         // Until the iterate's complementarity is near the target gap, the forces it gives
-        // cannot be certified; near the feasibility boundary (κ ≥ τ: the embedding heads
+        // cannot be certified; near the feasibility boundary (κ > τ: the embedding heads
         // for a certificate) the forces are tried throughout, as the answer may be a huge
-        // optimum rather than a certificate.
+        // optimum rather than a certificate. (At the initial point κ = τ = 1 and nothing
+        // can be certified yet.)
         let target = CERTIFY_GAP * rules.target_gap(self.best_bound);
         let worth_trying = (res.pobj - self.best_bound <= target
-            && (res.gap <= target || kappa >= tau))
+            && (res.gap <= target || kappa > tau))
             || self.best_bound >= limit
             || rules.upper_target.is_some_and(|u| res.pobj < u)
             || rules.lower_target.is_some_and(|l| self.best_bound > l);
@@ -269,7 +270,8 @@ fn metric_step<const D: usize, const NO: usize>(
     dy: &Vector6<f64>,
     shared: bool,
 ) {
-    let dy: [f64; 6] = (*dy).into();
+    let dy: [F; 6] = std::array::from_fn(|r| F::splat(dy[r]));
+    let ds = F::splat(ds);
     for (k, ch) in chunks.iter().enumerate() {
         let d = ch.block.zero_rhs_step(ds, &dy, shared);
         for l in 0..ch.n {
