@@ -510,7 +510,18 @@ fn residual_of_infeasible_grasps_has_gradients_toward_feasibility() {
                     tally.kinks += 1;
                     continue;
                 }
-                tally.check(&name, &p, d, r.value, d.of(&g), fd.central, 1e-4);
+                // The μ, γ and bound components come from the barrier's multipliers at the
+                // final central point (`residual.rs`): good to a few percent of themselves.
+                let tol = match d {
+                    Datum::Mu(_)
+                    | Datum::Torsion(_)
+                    | Datum::MaxNormal(_)
+                    | Datum::MinNormal(_) => {
+                        (0.1 * fd.central.abs() / d.scale(&p, r.value)).max(1e-4)
+                    }
+                    _ => 1e-4,
+                };
+                tally.check(&name, &p, d, r.value, d.of(&g), fd.central, tol);
             }
             // A small step of the positions along −∇ρ lowers ρ.
             let gn: f64 = g

@@ -26,6 +26,13 @@
 //! the cones and bounds; P's own dependence on the positions (c and ℓ) adds
 //! (q × r_f)/(Mℓ) − ‖q‖²(p_i − c)/(Mℓ²) to each position's gradient of ½ρ², q = (P r)_τ.
 //! Everything is then divided by ρ.
+//!
+//! The position, normal and wrench components depend on the central point's forces and
+//! residual only and match central finite differences of ρ to 1e-4 of their scale on the
+//! corpora's infeasible grasps (`tests/gradients.rs`). The μ, γ and normal-bound components
+//! read the barrier's multipliers, which the final centring (stopped at a decrement scaled
+//! with t, where the arithmetic still resolves it) leaves good to a few percent of their size
+//! on the hardest grasps: enough for the descent direction, not for a second derivative.
 
 use nalgebra::{Vector3, Vector6};
 
