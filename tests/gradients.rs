@@ -29,6 +29,7 @@ struct Tally {
 }
 
 impl Tally {
+    #[allow(clippy::too_many_arguments)]
     fn check(
         &mut self,
         name: &str,
@@ -42,7 +43,10 @@ impl Tally {
         let e = error(p, d, value, got, want);
         self.compared += 1;
         self.worst = self.worst.max(e);
-        if !(e <= tol) {
+        if !matches!(
+            e.partial_cmp(&tol),
+            Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+        ) {
             self.failures.push(format!(
                 "{name} {d:?}: gradient {got:e}, expected {want:e} (error {e:.1e} of scale)"
             ));

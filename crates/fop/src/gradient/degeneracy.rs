@@ -336,7 +336,7 @@ impl Basis {
 pub(crate) fn rank(m: &Matrix6<f64>, tol: f64) -> usize {
     let mut a = *m;
     let top = (0..6).map(|k| a[(k, k)]).fold(0.0f64, f64::max);
-    if !(top > 0.0) {
+    if top.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return 0;
     }
     let mut r = 0;
@@ -349,7 +349,7 @@ pub(crate) fn rank(m: &Matrix6<f64>, tol: f64) -> usize {
             break;
         };
         let piv = a[(k, k)];
-        if !(piv > tol * top) {
+        if piv.partial_cmp(&(tol * top)) != Some(std::cmp::Ordering::Greater) {
             break;
         }
         done[k] = true;

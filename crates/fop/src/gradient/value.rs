@@ -196,7 +196,10 @@ pub(crate) fn envelope<'a>(
 /// vector. Errors: the solve was not `Optimal`, or the solution does not fit the problem.
 ///
 /// The same as [`Solver::value_gradients`](crate::Solver::value_gradients), for a solution
-/// kept apart from its solver (batches).
+/// kept apart from its solver (batches). Answers of the problem-per-lane batch engine
+/// (`fop::batch`) do not record bound multipliers yet: for them the `max_normal` and
+/// `min_normal` gradients read zero, and so do the multipliers' parts of the μ gradients
+/// of bounded contacts (problems without bounds are unaffected).
 pub fn value_gradients(
     problem: &Problem,
     solution: &Solution,

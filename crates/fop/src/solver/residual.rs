@@ -185,17 +185,19 @@ impl Solver {
             let aw2 = w.norm_squared() / t;
             // A polishing step (decrement at its roundoff floor) is taken in full: the value's
             // change is then roundoff too and cannot pass a sufficient-decrease test.
-            while !centred {
-                let change = self.point.value_change::<ForceLimited>(gamma, s, 0.0, t)
-                    + self.soft.value_change::<ForceLimited>(gamma, s, 0.0, t)
-                    + gamma * r.dot(&w)
-                    + 0.5 * gamma * gamma * aw2;
-                if change <= LS_ALPHA * gamma * slope {
-                    break;
-                }
-                gamma *= LS_BETA;
-                if gamma < 1e-14 {
-                    break;
+            if !centred {
+                loop {
+                    let change = self.point.value_change::<ForceLimited>(gamma, s, 0.0, t)
+                        + self.soft.value_change::<ForceLimited>(gamma, s, 0.0, t)
+                        + gamma * r.dot(&w)
+                        + 0.5 * gamma * gamma * aw2;
+                    if change <= LS_ALPHA * gamma * slope {
+                        break;
+                    }
+                    gamma *= LS_BETA;
+                    if gamma < 1e-14 {
+                        break;
+                    }
                 }
             }
             if gamma < 1e-14 {
@@ -303,7 +305,7 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
             let b = self.bounds[i];
             let lo = b.min.max(0.0);
             let hi = b.max.min(0.9 * limit);
-            if !(hi > lo) {
+            if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
                 return false;
             }
             self.f[i] = nalgebra::SVector::zeros();

@@ -11,8 +11,8 @@
 //! central point is [`VJP_REL_GAP`] from optimal: the interior-point solution at a tight
 //! tolerance. That point is smooth in the data θ (the barrier problem is strictly convex), it
 //! differs from f* by O(1/t), and on a nondegenerate grasp (strict complementarity, unique
-//! forces and dual: `GradientInfo::differentiable`) so does its derivative: dx/dθ = dx*/dθ
-//! + O(1/t), relative errors of about `VJP_REL_GAP` times the grasp's conditioning. Where f*
+//! forces and dual: `GradientInfo::differentiable`) so does its derivative, dx/dθ =
+//! dx*/dθ + O(1/t): relative errors of about `VJP_REL_GAP` times the grasp's conditioning. Where f*
 //! is not differentiable (a contact leaving its cone's boundary, optimal forces that are not
 //! unique) it is the derivative of the smoothed, analytic-centre forces.
 //!
@@ -236,7 +236,7 @@ impl Solver {
         out: &mut Gradients,
     ) -> Result<VjpInfo, GradientError> {
         let value = self.current_value::<K>();
-        if !(value > 0.0) {
+        if value.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             // Zero forces resist a zero wrench; f*(w) is positively homogeneous there and
             // has no derivative. The product of the smoothed map is zero.
             for g in out.contacts.iter_mut() {

@@ -65,8 +65,8 @@ impl<K: Form, C: LaneCone<D>, Ch: LaneKernel<K, C, D>, const D: usize> LaneEngin
             if primal {
                 self.g.sigma = F::select(new, ds, self.g.sigma);
             } else {
-                for r in 0..6 {
-                    self.g.y[r] = F::select(new, -dy[r], self.g.y[r]);
+                for (y, d) in self.g.y.iter_mut().zip(dy.iter()) {
+                    *y = F::select(new, -*d, *y);
                 }
             }
             // Shift every cone so that its smallest eigenvalue is at least one.

@@ -199,7 +199,7 @@ fn full_rank_inverse(g: &Matrix6<f64>) -> Option<Matrix6<f64>> {
         order.swap(k, at);
         let p = order[k];
         let d = a[(p, p)];
-        if !(d > LANE_RANK_PIVOT * top) {
+        if d.partial_cmp(&(LANE_RANK_PIVOT * top)) != Some(std::cmp::Ordering::Greater) {
             return None;
         }
         for &i in &order[k + 1..] {
