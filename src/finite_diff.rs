@@ -2,7 +2,7 @@
 //! one datum of a problem moved by ±h, each side solved cold, (F*(θ+h) − F*(θ−h))/2h.
 //!
 //! A component whose forward and backward differences disagree by more than 2% (the
-//! criterion of the independent reference `tests/data/gradients.jsonl`) sits at a kink, where
+//! criterion of the independent reference `tests/data/gradients/gradients.jsonl`) sits at a kink, where
 //! F* has no derivative; [`Difference::kink`] says so.
 
 use fop::{Problem, Settings, Solver, Status};

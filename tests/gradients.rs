@@ -1,6 +1,6 @@
 //! Gradients of F* (`fop::gradient`): against central finite differences of fop's own optima
 //! at 1e-10 on every corpus in `tests/data`, and against the independent reference
-//! `tests/data/gradients.jsonl` (cvxpy + Clarabel at 1e-11); ∂F*/∂w against the dual vector;
+//! `tests/data/gradients/gradients.jsonl` (cvxpy + Clarabel at 1e-11); ∂F*/∂w against the dual vector;
 //! answers of the barrier method (cold at a tight tolerance, and warm-started) as well as the
 //! primal–dual engine's.
 
@@ -157,7 +157,7 @@ fn barrier_answers_have_the_same_gradients() {
         "grasp-point.jsonl",
         "grasp-soft.jsonl",
         "objectives-bounds.jsonl",
-        "gradients.jsonl",
+        "gradients/gradients.jsonl",
     ] {
         let mut tally = Tally::default();
         for (name, p) in problems(file).into_iter().step_by(4) {
@@ -216,7 +216,8 @@ fn warm_started_answers_have_gradients_within_their_tolerance() {
 
 #[test]
 fn gradients_match_the_independent_reference() {
-    let text = std::fs::read_to_string(corpus::case_file("gradients.jsonl")).expect("reference");
+    let text =
+        std::fs::read_to_string(corpus::case_file("gradients/gradients.jsonl")).expect("reference");
     let mut tally = Tally::default();
     let mut objectives = std::collections::BTreeSet::new();
     let (mut soft, mut bounded) = (0, 0);
@@ -315,7 +316,7 @@ fn forces_vjp_is_the_derivative_of_the_smoothed_forces() {
         "objectives-bounds.jsonl",
         "grasp-point.jsonl",
         "grasp-soft.jsonl",
-        "gradients.jsonl",
+        "gradients/gradients.jsonl",
     ] {
         for (k, (name, p)) in problems(file).into_iter().enumerate().step_by(5) {
             let Ok(mut solver) = Solver::new(&p, settings) else {
@@ -391,7 +392,7 @@ fn forces_vjp_approximates_the_optimal_forces_derivative() {
     for file in [
         "objectives-bounds.jsonl",
         "grasp-soft.jsonl",
-        "gradients.jsonl",
+        "gradients/gradients.jsonl",
     ] {
         for (k, (name, p)) in problems(file).into_iter().enumerate().step_by(5) {
             let Ok(mut solver) = Solver::new(&p, settings) else {

@@ -746,12 +746,6 @@ mod tests {
                 }
                 lines += 1;
                 let tag = format!("{name}:{}", i + 1);
-                check_line(line);
-                if name.ends_with("gradients.jsonl") {
-                    // Its references are finite-difference gradients, not solve answers:
-                    // the typed reader leaves such lines to the full one, as it should.
-                    continue;
-                }
                 // The typed reader accepts every line itself (the full reader is only for
                 // errors), with and without the reference.
                 let mut buf = ProblemLine::new();
@@ -759,6 +753,7 @@ mod tests {
                 assert!(read(line, &mut buf, Some(&mut reference)), "{tag}");
                 assert!(reference.is_some(), "{tag}");
                 assert!(read(line, &mut buf, None), "{tag}");
+                check_line(line);
             }
         }
         assert!(lines >= 600, "{lines}");

@@ -165,11 +165,6 @@ fn every_corpus_line_reads_and_round_trips() {
         if path.extension().and_then(|e| e.to_str()) != Some("jsonl") {
             continue;
         }
-        if path.file_name().and_then(|n| n.to_str()) == Some("gradients.jsonl") {
-            // Its references are finite-difference gradients (tests/gradients.rs reads
-            // them), not solve answers.
-            continue;
-        }
         files += 1;
         let text = std::fs::read_to_string(&path).unwrap();
         let entries = read_problems(&text);
