@@ -289,26 +289,42 @@ class FopdClient:
                     raise FopdError(f"no fopd service {service!r}: {e}") from e
                 time.sleep(0.05)
         self.client = self.service.client_builder().create()
-        try:
-            wake = self.node.service_builder(iox2.ServiceName.new(service + "/wake")).event().open()
-            self.wake = wake.notifier_builder().create()
-        except Exception:
-            self.wake = None
+        self.wake_name = service + "/wake"
+        self.wake = None
+        self._open_wake()
         self.seq = 0
         self.session = 0
         self.num_contacts = 0
         self.server_event_mode = True
         self.register_request = None
 
+    def _open_wake(self):
+        """Opens the daemon's wake event if it exists yet: a daemon that is still starting
+        may offer its request service a moment before its wake event."""
+        try:
+            wake = self.node.service_builder(iox2.ServiceName.new(self.wake_name)).event().open()
+            self.wake = wake.notifier_builder().create()
+        except Exception:
+            self.wake = None
+
     def _call(self, req: Request) -> Response:
         self.seq += 1
         req.seq = self.seq
         pending = self.client.loan_uninit().write_payload(req).send()
+        if self.server_event_mode and self.wake is None:
+            self._open_wake()
         if self.server_event_mode and self.wake is not None:
             self.wake.notify()
         deadline = time.monotonic() + self.timeout
+        retry_wake = time.monotonic() + 0.02
         while True:
             response = pending.receive()
+            if self.server_event_mode and self.wake is None and time.monotonic() > retry_wake:
+                # An event-mode daemon sleeps until notified: keep looking for its wake event.
+                retry_wake = time.monotonic() + 0.02
+                self._open_wake()
+                if self.wake is not None:
+                    self.wake.notify()
             if response is not None:
                 out = Response()
                 ctypes.pointer(out)[0] = response.payload().contents
