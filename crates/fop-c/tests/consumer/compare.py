@@ -30,7 +30,10 @@ def same(a, b):
 
 
 def rust(fop, command, path):
-    r = subprocess.run([fop, command, path], capture_output=True, text=True)
+    # The C++ program solves one problem at a time; `fop solve` runs JSON Lines one problem
+    # per SIMD lane unless told otherwise, with other bits (FMA): compare like with like.
+    extra = ["--one-at-a-time"] if command == "solve" else []
+    r = subprocess.run([fop, command, *extra, path], capture_output=True, text=True)
     if r.returncode not in (0, 1):
         sys.exit(f"compare.py: fop {command} {path} failed ({r.returncode}): {r.stderr}")
     return [json.loads(l) for l in r.stdout.splitlines() if l.strip()]
