@@ -159,17 +159,22 @@ fn an_infeasible_pure_torque_has_a_certificate_the_check_accepts() {
 }
 
 /// `solver`, found by CI's 30-second run on 2026-12-24 (2842 executions in), after the two
-/// fixes above: the same family (no load, a lower normal-force bound on contact 0, eight
-/// coincident point contacts), `sum_force`, 11 contacts, `rel_tol` 1e-3. The primal–dual
-/// method ends in `NumericalTrouble` (bound 0.383) after 15 iterations, and the barrier method
-/// it hands the solve to finds feasible forces in 23 phase I steps but its phase II ends at the
-/// step limit without forces in equilibrium (200 or 1000 steps alike): `IterationLimit`, value
-/// inf, undecided.
+/// fixes above: the same family (no load, a lower normal-force bound on contact 0, nine
+/// coincident point contacts), `sum_force`, 11 contacts, `rel_tol` 1e-3. At the optimum
+/// (clarabel: 0.38335488509) contacts 0 and 1 push against each other and the nine sit at
+/// their cones' apex, and the torque about the line through contacts 0 and 1 is reachable
+/// only through those nine. The primal point's corrections onto the equilibrium diverged
+/// (the least-norm one moves the nine out of their cones, putting them back undoes it) and
+/// every solve ended undecided. The barrier-metric correction (`solver/pd/dikin.rs`) now
+/// certifies it.
 #[test]
-#[ignore = "open (issue 26): no load with a lower force bound; both methods leave it undecided"]
 fn no_load_with_a_lower_bound_and_coincident_contacts_is_decided() {
     solve_and_verify(
         include_str!("data/fuzz/solver-no-load-min-bound-eight-coincident-sum-force.json"),
         1e-3,
+    );
+    solve_and_verify(
+        include_str!("data/fuzz/solver-no-load-min-bound-eight-coincident-sum-force.json"),
+        1e-6,
     );
 }

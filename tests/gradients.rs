@@ -442,9 +442,12 @@ fn forces_vjp_approximates_the_optimal_forces_derivative() {
     }
     eprintln!("unsettled (of differences) by objective: {unsettled:?}");
     // Differences of optimal forces solved at 1e-10 settle (two steps agreeing to 1e-3) on
-    // about four in five entries here; at most a quarter may be left out.
+    // about three in four entries here; at most 30 % may be left out. (A difference whose
+    // solves are not all decided is not counted at all: since the primal–dual engine's
+    // last-resort correction, `solver/pd/dikin.rs`, decides more of the perturbed sum_force
+    // solves, where the forces are not unique, about 25 % are counted and unsettled.)
     assert!(
-        tally.kinks * 4 <= tally.kinks + tally.compared,
+        tally.kinks * 10 <= 3 * (tally.kinks + tally.compared),
         "{} of {} differences unsettled",
         tally.kinks,
         tally.kinks + tally.compared

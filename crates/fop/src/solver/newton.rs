@@ -537,6 +537,75 @@ impl Factor6 {
     }
 }
 
+/// An upper-triangular R with RᵀR = Σ vvᵀ over the rows v added, built by Givens rotations
+/// without forming the sum, so that directions with singular values down to 1e-16 of the
+/// largest keep their accuracy.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct RowTriangle {
+    pub r: Matrix6<f64>,
+}
+
+impl Default for RowTriangle {
+    fn default() -> Self {
+        Self {
+            r: Matrix6::zeros(),
+        }
+    }
+}
+
+impl RowTriangle {
+    /// Rotates the row `v` into R.
+    pub fn add(&mut self, mut v: Vector6<f64>) {
+        let r = &mut self.r;
+        for k in 0..6 {
+            if v[k] == 0.0 {
+                continue;
+            }
+            let (a, b) = (r[(k, k)], v[k]);
+            let h = a.hypot(b);
+            let (c, s) = (a / h, b / h);
+            r[(k, k)] = h;
+            for j in k + 1..6 {
+                let (x, y) = (r[(k, j)], v[j]);
+                r[(k, j)] = c * x + s * y;
+                v[j] = c * y - s * x;
+            }
+        }
+    }
+
+    /// Adds a unit row (scaled by the mask's root) for each null direction of `null_mask`.
+    pub fn add_null_rows(&mut self, null_mask: &Vector6<f64>) {
+        for k in 0..6 {
+            if null_mask[k] != 0.0 {
+                let mut e = Vector6::zeros();
+                e[k] = null_mask[k].sqrt();
+                self.add(e);
+            }
+        }
+    }
+
+    /// x with RᵀR x = b; None if a pivot is zero or the result is not finite.
+    pub fn solve(&self, b: &Vector6<f64>) -> Option<Vector6<f64>> {
+        let r = &self.r;
+        let mut x = *b;
+        for i in 0..6 {
+            let mut s = x[i];
+            for k in 0..i {
+                s -= r[(k, i)] * x[k];
+            }
+            x[i] = s / r[(i, i)];
+        }
+        for i in (0..6).rev() {
+            let mut s = x[i];
+            for k in i + 1..6 {
+                s -= r[(i, k)] * x[k];
+            }
+            x[i] = s / r[(i, i)];
+        }
+        x.iter().all(|v| v.is_finite()).then_some(x)
+    }
+}
+
 /// The factorised reduced system: a factor of S22 + s21 s21ᵀ/s11 and the shared scalar's
 /// Schur complement s11.
 #[derive(Clone, Debug)]
@@ -609,36 +678,15 @@ impl ReducedFactor {
         rows: impl Iterator<Item = Vector6<f64>>,
     ) -> Option<Self> {
         let s11 = Self::s11(sums, shared_own)?;
-        let mut r = Matrix6::<f64>::zeros();
-        let mut add = |mut v: Vector6<f64>| {
-            for k in 0..6 {
-                if v[k] == 0.0 {
-                    continue;
-                }
-                let (a, b) = (r[(k, k)], v[k]);
-                let h = a.hypot(b);
-                let (c, s) = (a / h, b / h);
-                r[(k, k)] = h;
-                for j in k + 1..6 {
-                    let (x, y) = (r[(k, j)], v[j]);
-                    r[(k, j)] = c * x + s * y;
-                    v[j] = c * y - s * x;
-                }
-            }
-        };
+        let mut tri = RowTriangle::default();
         for row in rows {
-            add(row);
+            tri.add(row);
         }
         if shared_own.is_some() {
-            add(sums.s21 / s11.sqrt());
+            tri.add(sums.s21 / s11.sqrt());
         }
-        for k in 0..6 {
-            if null_mask[k] != 0.0 {
-                let mut e = Vector6::zeros();
-                e[k] = null_mask[k].sqrt();
-                add(e);
-            }
-        }
+        tri.add_null_rows(null_mask);
+        let r = tri.r;
         if (0..6).any(|k| !(r[(k, k)] > 0.0 && r[(k, k)].is_finite())) {
             return None;
         }

@@ -74,6 +74,18 @@ pub(crate) struct Engine<const NP: usize, const NS: usize> {
     pub(super) best_bound: f64,
     pub(super) best_dual: Vector6<f64>,
     pub(super) iterations: u32,
+    /// The slack forces closest to equilibrium of the iterates whose primal point did not
+    /// certify, for a last try with the barrier-metric correction when the method stops.
+    pub(super) candidate: Candidate,
+}
+
+/// Slack forces (internal units) of one iterate and their equilibrium residual.
+#[derive(Clone, Debug)]
+pub(crate) struct Candidate {
+    pub point: Vec<Vector3<f64>>,
+    pub soft: Vec<Vector4<f64>>,
+    /// ‖Σ A_i f_i + w‖ of the forces clamped into their cones (∞: none kept).
+    pub residual: f64,
 }
 
 impl<const NP: usize, const NS: usize> Default for Engine<NP, NS> {
@@ -89,6 +101,11 @@ impl<const NP: usize, const NS: usize> Default for Engine<NP, NS> {
             best_bound: 0.0,
             best_dual: Vector6::zeros(),
             iterations: 0,
+            candidate: Candidate {
+                point: Vec::new(),
+                soft: Vec::new(),
+                residual: f64::INFINITY,
+            },
         }
     }
 }
@@ -98,6 +115,8 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
     pub fn resize(&mut self, np: usize, ns: usize) {
         self.point.resize(np.div_ceil(W), Chunk::default());
         self.soft.resize(ns.div_ceil(W), Chunk::default());
+        self.candidate.point.resize(np, Vector3::zeros());
+        self.candidate.soft.resize(ns, Vector4::zeros());
     }
 
     /// The duals (α, β) of contact `i`'s bound rows at the end of the last solve, divided by
@@ -139,6 +158,7 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
         self.best_bound = 0.0;
         self.best_dual = Vector6::zeros();
         self.iterations = 0;
+        self.candidate.residual = f64::INFINITY;
         setup_group::<K, _, 3, NP>(&mut self.point, &pb.point);
         setup_group::<K, _, 4, NS>(&mut self.soft, &pb.soft);
     }

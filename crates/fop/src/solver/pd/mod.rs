@@ -13,6 +13,7 @@
 //! - `refine.rs`: iterative refinement for the last iterations;
 //! - `init.rs`: the initial point;
 //! - `termination.rs`: stop tests, primal points, certificates;
+//! - `dikin.rs`: the barrier-metric correction of a primal point the others left uncertified;
 //! - `walks.rs`: the few walks over the contacts an iteration makes;
 //! - `dense_system.rs`: the linear system written out densely, for tests.
 //!
@@ -21,6 +22,7 @@
 //! with an [`Outcome`], writing the answer's forces into the problem's force buffers.
 
 mod dense_system;
+mod dikin;
 mod engine;
 mod form;
 mod init;
@@ -169,16 +171,16 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
                 return out;
             }
             if self.iterations >= rules.budget {
-                return self.stopped::<K>(pb, Status::IterationLimit);
+                return self.stopped::<K>(pb, rules, Status::IterationLimit);
             }
             let Some(reduced) = self.reduced.clone() else {
                 trace!("   scaling or factor failed");
-                return self.stopped::<K>(pb, Status::NumericalTrouble);
+                return self.stopped::<K>(pb, rules, Status::NumericalTrouble);
             };
             self.iterations += 1;
             let Some(alpha) = self.iteration::<K>(pb, &reduced, &res, &acc) else {
                 trace!("   iteration failed");
-                return self.stopped::<K>(pb, Status::NumericalTrouble);
+                return self.stopped::<K>(pb, rules, Status::NumericalTrouble);
             };
             if alpha < STEP_MIN {
                 trace!("   step {alpha:e} too short");
@@ -186,7 +188,7 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
                     #[inline(always)]
                     || each_group!(self, pb, |v, _c| walks::update::<K, _, _>(v, alpha)),
                 );
-                return self.stopped::<K>(pb, Status::NumericalTrouble);
+                return self.stopped::<K>(pb, rules, Status::NumericalTrouble);
             }
             last_step = Some(alpha);
         }

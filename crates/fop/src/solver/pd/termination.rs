@@ -16,6 +16,7 @@ use crate::solution::Status;
 use crate::solver::certificate::{CERT_TOL, DualParts};
 use crate::solver::group::Values;
 use crate::solver::newton::RhsSums;
+use crate::solver::pd::dikin::{barrier_metric_correction, drop_apex_forces};
 use crate::solver::pd::engine::{Engine, Problem, trace};
 use crate::solver::pd::form::Form;
 use crate::solver::pd::residuals::Residuals;
@@ -24,6 +25,11 @@ use crate::solver::pd::walks::Contacts;
 
 /// Corrections onto equilibrium and into the cones tried for a certified primal point.
 pub(crate) const CERTIFY_ROUNDS: usize = 4;
+/// Rounds of the barrier-metric correction (`dikin.rs`), tried when those fail.
+pub(crate) const BARRIER_METRIC_ROUNDS: usize = 6;
+/// Forces at most this fraction of the largest count as at their cone's apex (√ε: far
+/// below any force a tolerance's gap can tell from zero).
+pub(crate) const APEX_RATIO: f64 = 1.5e-8;
 /// Relative margin by which a certified point's normal forces sit inside their cones.
 pub(crate) const CERTIFY_MARGIN: f64 = 4.0 * f64::EPSILON;
 /// Equilibrium residual (relative to the wrench and the forces, internal units) a certified
@@ -188,12 +194,31 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
     /// a stop with a dual bound beyond the practical limit is a decision (near the
     /// feasibility boundary the KKT factors lose the accuracy an exact equilibrium needs
     /// before the embedding's certificate is exact, but the bound is proved either way).
-    pub(super) fn stopped<K: Form>(&mut self, pb: &mut Problem, status: Status) -> Outcome {
+    pub(super) fn stopped<K: Form>(
+        &mut self,
+        pb: &mut Problem,
+        rules: &Rules,
+        status: Status,
+    ) -> Outcome {
         let value = if self.g.tau > 0.0 {
             self.primal_point::<K>(pb)
         } else {
             None
         };
+        if value.is_none()
+            && let Some(value) = self.candidate_point::<K>(pb)
+        {
+            // An earlier iterate's forces, corrected, hold the object: an answer if they
+            // meet the tolerance with the best bound, else feasible forces of an undecided one.
+            let bound = self.best_bound.min(value);
+            let mut out = self.outcome(rules.stop(value, bound).unwrap_or(status));
+            out.value = value;
+            if out.status != status {
+                out.bound = bound;
+            }
+            out.feasible_forces = true;
+            return out;
+        }
         if value.is_none() && self.best_bound >= STOPPED_PRACTICAL_LIMIT.powi(K::DEGREE) {
             let mut out = self.outcome(Status::PracticallyInfeasible);
             out.bound = self.best_bound;
@@ -220,17 +245,12 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
         // round leaves a larger residual than the one before, the least-norm one takes over.
         let mut metric = true;
         let mut last = f64::INFINITY;
-        for _ in 0..CERTIFY_ROUNDS {
-            clamp_into_cones(&pb.point, pb.point_f, CERTIFY_MARGIN);
-            clamp_into_cones(&pb.soft, pb.soft_f, CERTIFY_MARGIN);
-            let r = af(&pb.point, pb.point_f) + af(&pb.soft, pb.soft_f) + pb.w;
-            let mut values = Values {
-                max_fz: f64::NEG_INFINITY,
-                ..Values::default()
-            };
-            add_values(pb.point_f, &mut values);
-            add_values(pb.soft_f, &mut values);
-            let value = K::value(&values);
+        let mut first = f64::INFINITY;
+        for round in 0..CERTIFY_ROUNDS {
+            let (r, value) = clamped_point::<K>(pb);
+            if round == 0 {
+                first = r.norm();
+            }
             trace!("   certify rp {:.3e} value {value:.9e}", r.norm());
             // An infinite value (forces that overflowed) would pass any residual test.
             if value.is_finite() && r.norm() <= CERTIFY_RESIDUAL * (1.0 + K::force_scale(value)) {
@@ -242,6 +262,71 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
                 let lr = lambda_pinv(&pb.lambda, &r);
                 least_norm_correction(&pb.point, pb.point_f, &lr);
                 least_norm_correction(&pb.soft, pb.soft_f, &lr);
+            }
+        }
+        // Those rounds failed (at a degenerate optimum they can diverge): keep the slacks if
+        // they are the closest to equilibrium yet, for a last try when the method stops.
+        if first < self.candidate.residual {
+            self.candidate.residual = first;
+            slack_forces(&self.point, &pb.point, &mut self.candidate.point, k);
+            slack_forces(&self.soft, &pb.soft, &mut self.candidate.soft, k);
+        }
+        None
+    }
+
+    /// The last try of a method that stops without an answer: the kept slack forces
+    /// (`candidate`) corrected in the barrier metric at the point itself (`dikin.rs`), then
+    /// once more with the forces of contacts at their cones' apex set to zero. Their value if
+    /// they hold the object.
+    fn candidate_point<K: Form>(&mut self, pb: &mut Problem) -> Option<f64> {
+        if !self.candidate.residual.is_finite() {
+            return None;
+        }
+        for drop_apex in [false, true] {
+            pb.point_f
+                .copy_from_slice(&self.candidate.point[..pb.point_f.len()]);
+            pb.soft_f
+                .copy_from_slice(&self.candidate.soft[..pb.soft_f.len()]);
+            if drop_apex {
+                let largest = (pb.point_f.iter().map(|f| f.norm()))
+                    .chain(pb.soft_f.iter().map(|f| f.norm()))
+                    .fold(0.0, f64::max);
+                drop_apex_forces(pb.point_f, largest, APEX_RATIO);
+                drop_apex_forces(pb.soft_f, largest, APEX_RATIO);
+            }
+            if let Some(value) = self.barrier_metric_rounds::<K>(pb) {
+                return Some(value);
+            }
+        }
+        None
+    }
+
+    /// Rounds of the barrier-metric correction from the forces in the buffers, until they
+    /// certify (their value), stop shrinking the residual or run out.
+    fn barrier_metric_rounds<K: Form>(&self, pb: &mut Problem) -> Option<f64> {
+        let mut last = f64::INFINITY;
+        for _ in 0..BARRIER_METRIC_ROUNDS {
+            let (r, value) = clamped_point::<K>(pb);
+            trace!(
+                "   certify (barrier metric) rp {:.3e} value {value:.9e}",
+                r.norm()
+            );
+            if value.is_finite() && r.norm() <= CERTIFY_RESIDUAL * (1.0 + K::force_scale(value)) {
+                return Some(value);
+            }
+            if r.norm().is_nan() || r.norm() >= last {
+                return None;
+            }
+            last = r.norm();
+            if !barrier_metric_correction(
+                &pb.point,
+                pb.point_f,
+                &pb.soft,
+                pb.soft_f,
+                &pb.null_mask,
+                &r,
+            ) {
+                return None;
             }
         }
         None
@@ -266,6 +351,20 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
         );
         true
     }
+}
+
+/// Moves the forces into their bounds and cones; their equilibrium residual and value.
+fn clamped_point<K: Form>(pb: &mut Problem) -> (Vector6<f64>, f64) {
+    clamp_into_cones(&pb.point, pb.point_f, CERTIFY_MARGIN);
+    clamp_into_cones(&pb.soft, pb.soft_f, CERTIFY_MARGIN);
+    let r = af(&pb.point, pb.point_f) + af(&pb.soft, pb.soft_f) + pb.w;
+    let mut values = Values {
+        max_fz: f64::NEG_INFINITY,
+        ..Values::default()
+    };
+    add_values(pb.point_f, &mut values);
+    add_values(pb.soft_f, &mut values);
+    (r, K::value(&values))
 }
 
 /// Adds to the forces the back substitution of a right-hand side whose blocks are zero:
