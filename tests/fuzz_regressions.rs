@@ -178,3 +178,23 @@ fn no_load_with_a_lower_bound_and_coincident_contacts_is_decided() {
         1e-6,
     );
 }
+
+/// `solver`, found in the 2026-12-24 campaign's second session (the first after 7657
+/// executions on the fix above, two more within 33 k executions of `-fork=1
+/// -ignore_crashes=1`): the same family, cold at `rel_tol` 1e-3: no load, a lower bound on
+/// one contact, coincident point contacts; a soft contact among the point ones and
+/// `max_normal` (first), `max_force` (second), `sum_force` (third). Each ended
+/// `IterationLimit` or `NumericalTrouble` (value inf, bound 0), undecided. In the first the
+/// corrections left an equilibrium residual of 3.4e-12 (the test allows 2e-12), and the
+/// barrier-metric correction blew up on the direction only the zeroed apex contacts reach.
+/// Its triangle now takes vanishing pivots as zero.
+#[test]
+fn no_load_lower_bound_coincident_contacts_more_of_the_family_are_decided() {
+    for file in [
+        include_str!("data/fuzz/solver-no-load-min-bound-coincident-mixed-max-normal.json"),
+        include_str!("data/fuzz/solver-no-load-min-bound-coincident-max-force-2.json"),
+        include_str!("data/fuzz/solver-no-load-min-bound-coincident-sum-force-3.json"),
+    ] {
+        solve_and_verify(file, 1e-3);
+    }
+}

@@ -584,23 +584,27 @@ impl RowTriangle {
         }
     }
 
-    /// x with RᵀR x = b; None if a pivot is zero or the result is not finite.
-    pub fn solve(&self, b: &Vector6<f64>) -> Option<Vector6<f64>> {
+    /// An x with RᵀR x = b, taking x_i = 0 where the pivot r_ii is at most `min_pivot`
+    /// times the largest (a direction no row reaches, up to roundoff: the part of b along it
+    /// is left unsolved, not blown up); None if the result is not finite.
+    pub fn solve(&self, b: &Vector6<f64>, min_pivot: f64) -> Option<Vector6<f64>> {
         let r = &self.r;
+        let largest = (0..6).fold(0.0_f64, |m, i| m.max(r[(i, i)].abs()));
+        let kept: [bool; 6] = std::array::from_fn(|i| r[(i, i)].abs() > min_pivot * largest);
         let mut x = *b;
         for i in 0..6 {
             let mut s = x[i];
             for k in 0..i {
                 s -= r[(k, i)] * x[k];
             }
-            x[i] = s / r[(i, i)];
+            x[i] = if kept[i] { s / r[(i, i)] } else { 0.0 };
         }
         for i in (0..6).rev() {
             let mut s = x[i];
             for k in i + 1..6 {
                 s -= r[(i, k)] * x[k];
             }
-            x[i] = s / r[(i, i)];
+            x[i] = if kept[i] { s / r[(i, i)] } else { 0.0 };
         }
         x.iter().all(|v| v.is_finite()).then_some(x)
     }

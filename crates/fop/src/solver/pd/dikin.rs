@@ -111,6 +111,11 @@ fn add_shares<C: ContactModel<D>, const D: usize>(
     }
 }
 
+/// Pivots of the metric's triangle at most this fraction of the largest are taken as zero:
+/// directions only apex contacts reach, once their forces are set to zero (ε·10²: the
+/// triangle's roundoff, far below the smallest pivot of a reachable direction).
+const MIN_PIVOT: f64 = 1e-14;
+
 /// Refinement steps of the correction's multiplier y.
 const REFINE_STEPS: usize = 2;
 
@@ -129,7 +134,7 @@ pub(super) fn barrier_metric_correction(
     add_rows(point, point_f, &mut tri);
     add_rows(soft, soft_f, &mut tri);
     tri.add_null_rows(null_mask);
-    let Some(mut y) = tri.solve(&-r) else {
+    let Some(mut y) = tri.solve(&-r, MIN_PIVOT) else {
         return false;
     };
     // The triangle's normal equations lose accuracy in the small directions (Σ A_i δ_i
@@ -138,7 +143,7 @@ pub(super) fn barrier_metric_correction(
         let mut rho = *r;
         add_shares(point, point_f, &y, Some(&mut rho));
         add_shares(soft, soft_f, &y, Some(&mut rho));
-        match tri.solve(&-rho) {
+        match tri.solve(&-rho, MIN_PIVOT) {
             Some(dy) => y += dy,
             None => return false,
         }
