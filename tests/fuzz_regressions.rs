@@ -198,3 +198,19 @@ fn no_load_lower_bound_coincident_contacts_more_of_the_family_are_decided() {
         solve_and_verify(file, 1e-3);
     }
 }
+
+/// `solver`, found in the same second session's fork run (on the commit before the one
+/// above; 1 of its 58 crashes still fails after it, the other 57 are the family above):
+/// six nearly coincident contacts (five soft, 0.07 mm from the point one, normals alike to
+/// 1e-5) with lower bounds, a pure force, `sum_force`, `rel_tol` 1e-3. The solve answers
+/// `Infeasible` with a certificate outside contact 0's dual cone by 2.4e-8 in user rows
+/// (the independent check allows 1e-9). A check of the primal–dual engine's certificate in
+/// user rows did not change it: the certificate comes from another path (not yet found).
+#[test]
+#[ignore = "open (issue 26): an infeasibility certificate of nearly coincident contacts fails the check"]
+fn an_infeasible_certificate_of_nearly_coincident_contacts_holds_in_user_rows() {
+    solve_and_verify(
+        include_str!("data/fuzz/solver-infeasible-nearly-coincident-soft-certificate.json"),
+        1e-3,
+    );
+}
