@@ -87,27 +87,36 @@ fn add_rows<C: ContactModel<D>, const D: usize>(
     }
 }
 
-/// Adds the correction's share δ_i = G_i A_iᵀ y of each contact to `out`: to the forces
-/// (`out` = the forces) or to a residual (A_i δ_i).
+/// Contact i's share δ_i = G_i A_iᵀ y of the correction.
+fn share<C: ContactModel<D>, const D: usize>(
+    c: &Contacts<C, D>,
+    i: usize,
+    f: &SVector<f64, D>,
+    y: &Vector6<f64>,
+) -> SVector<f64, D> {
+    barrier_metric(&c.cones[i], &c.bounds[i], f) * c.a[i].tr_mul(y)
+}
+
+/// Adds Σ A_i δ_i to `rho`.
+fn add_share_wrench<C: ContactModel<D>, const D: usize>(
+    c: &Contacts<C, D>,
+    f: &[SVector<f64, D>],
+    y: &Vector6<f64>,
+    rho: &mut Vector6<f64>,
+) {
+    for (i, f) in f.iter().enumerate() {
+        *rho += c.a[i] * share(c, i, f, y);
+    }
+}
+
+/// Adds each contact's share δ_i to its force.
 fn add_shares<C: ContactModel<D>, const D: usize>(
     c: &Contacts<C, D>,
     f: &mut [SVector<f64, D>],
     y: &Vector6<f64>,
-    residual: Option<&mut Vector6<f64>>,
 ) {
-    match residual {
-        Some(rho) => {
-            for (i, f) in f.iter().enumerate() {
-                let d = barrier_metric(&c.cones[i], &c.bounds[i], f) * c.a[i].tr_mul(y);
-                *rho += c.a[i] * d;
-            }
-        }
-        None => {
-            for (i, f) in f.iter_mut().enumerate() {
-                let d = barrier_metric(&c.cones[i], &c.bounds[i], f) * c.a[i].tr_mul(y);
-                *f += d;
-            }
-        }
+    for (i, f) in f.iter_mut().enumerate() {
+        *f += share(c, i, f, y);
     }
 }
 
@@ -141,15 +150,15 @@ pub(super) fn barrier_metric_correction(
     // misses −r there); refinement steps restore it (the corrected semi-normal equations).
     for _ in 0..REFINE_STEPS {
         let mut rho = *r;
-        add_shares(point, point_f, &y, Some(&mut rho));
-        add_shares(soft, soft_f, &y, Some(&mut rho));
+        add_share_wrench(point, point_f, &y, &mut rho);
+        add_share_wrench(soft, soft_f, &y, &mut rho);
         match tri.solve(&-rho, MIN_PIVOT) {
             Some(dy) => y += dy,
             None => return false,
         }
     }
-    add_shares(point, point_f, &y, None);
-    add_shares(soft, soft_f, &y, None);
+    add_shares(point, point_f, &y);
+    add_shares(soft, soft_f, &y);
     true
 }
 

@@ -252,8 +252,7 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
                 first = r.norm();
             }
             trace!("   certify rp {:.3e} value {value:.9e}", r.norm());
-            // An infinite value (forces that overflowed) would pass any residual test.
-            if value.is_finite() && r.norm() <= CERTIFY_RESIDUAL * (1.0 + K::force_scale(value)) {
+            if certifies::<K>(&r, value) {
                 return Some(value);
             }
             metric &= r.norm() < last;
@@ -311,7 +310,7 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
                 "   certify (barrier metric) rp {:.3e} value {value:.9e}",
                 r.norm()
             );
-            if value.is_finite() && r.norm() <= CERTIFY_RESIDUAL * (1.0 + K::force_scale(value)) {
+            if certifies::<K>(&r, value) {
                 return Some(value);
             }
             if r.norm().is_nan() || r.norm() >= last {
@@ -351,6 +350,12 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
         );
         true
     }
+}
+
+/// Whether forces of objective `value` with equilibrium residual `r` are a certified primal
+/// point. (An infinite value, forces that overflowed, would pass any residual test.)
+fn certifies<K: Form>(r: &Vector6<f64>, value: f64) -> bool {
+    value.is_finite() && r.norm() <= CERTIFY_RESIDUAL * (1.0 + K::force_scale(value))
 }
 
 /// Moves the forces into their bounds and cones; their equilibrium residual and value.
