@@ -202,15 +202,69 @@ fn no_load_lower_bound_coincident_contacts_more_of_the_family_are_decided() {
 /// `solver`, found in the same second session's fork run (on the commit before the one
 /// above; 1 of its 58 crashes still fails after it, the other 57 are the family above):
 /// six nearly coincident contacts (five soft, 0.07 mm from the point one, normals alike to
-/// 1e-5) with lower bounds, a pure force, `sum_force`, `rel_tol` 1e-3. The solve answers
+/// 1e-5) with lower bounds, a pure force, `sum_force`, `rel_tol` 1e-3. The solve answered
 /// `Infeasible` with a certificate outside contact 0's dual cone by 2.4e-8 in user rows
-/// (the independent check allows 1e-9). A check of the primal–dual engine's certificate in
-/// user rows did not change it: the certificate comes from another path (not yet found).
+/// (the independent check allows 1e-9): the frame took a direction of singular value 2e-8
+/// of the largest for null (below what the Gram matrix resolves), and the wrench's
+/// component in it for proof. The frame now resolves such directions from the contact
+/// matrix itself before it calls one null.
 #[test]
-#[ignore = "open (issue 26): an infeasibility certificate of nearly coincident contacts fails the check"]
 fn an_infeasible_certificate_of_nearly_coincident_contacts_holds_in_user_rows() {
     solve_and_verify(
         include_str!("data/fuzz/solver-infeasible-nearly-coincident-soft-certificate.json"),
         1e-3,
     );
+}
+
+/// `solver`: 18 of the 19 crashes of a 15-minute fork run (899 395 executions) on commit
+/// `1300a61`, each line the input's name, `rel_tol`, the wrenches solved in turn (the first
+/// is the problem's own) up to the one that failed, and the problem. Two families:
+/// - 13 answered `Infeasible` with the wrench's component in a direction of nearly
+///   coincident contacts as proof, outside a dual cone by 1e-9 to 3e-8 in user rows. The
+///   direction's singular value (1e-9 to 3e-8 of the largest) lies below what the frame's
+///   Gram matrix resolves; the frame now computes singular values from the contact matrix
+///   itself (Givens rotations, then the SVD of the triangle) before it calls a direction
+///   null, and the solve keeps directions it resolves.
+/// - 5 ended undecided (`IterationLimit`, `NumericalTrouble`) because the primal–dual
+///   engine, stopping, did not decide with its last iterate's forces even when their value
+///   was within 1e-12 of the best bound (and `Auto` then handed the grasp to a barrier solve
+///   that ran out of steps).
+#[test]
+fn the_solver_campaign_on_1300a61_is_decided_and_certified() {
+    solve_cases(include_str!("data/fuzz/solver-campaign-1300a61.jsonl"));
+}
+
+/// `solver`: the 19th crash of that run, a cold solve at `rel_tol` 1e-6 (five nearly
+/// coincident soft contacts with both normal-force bounds, `max_force`). The primal–dual
+/// engine proves the bound 57.161785 but ends in numerical trouble without forces; the
+/// barrier solve `Auto` then runs finds forces of value 57.161792 (within 1.2e-7 of that
+/// bound) but proves only 57.0796 itself and runs out of steps. The two together decide it;
+/// joining them needs the bound multipliers that go with the engine's best dual vector.
+#[test]
+#[ignore = "open (issue 26): the primal-dual bound and the barrier forces are not joined"]
+fn a_cold_solve_whose_bound_and_forces_come_from_two_methods_is_decided() {
+    solve_cases(include_str!(
+        "data/fuzz/solver-cold-1e-6-barrier-forces-pd-bound.jsonl"
+    ));
+}
+
+/// Each line of `cases` (input name, `rel_tol`, wrenches solved in turn, problem) solved and
+/// checked as the fuzz target `solver` does.
+fn solve_cases(cases: &str) {
+    for line in cases.lines() {
+        let case: serde_json::Value = serde_json::from_str(line).expect("a case line");
+        let name = case["input"].as_str().expect("input");
+        let rel_tol = case["rel_tol"].as_f64().expect("rel_tol");
+        let wrenches: Vec<[f64; 6]> = case["wrenches"]
+            .as_array()
+            .expect("wrenches")
+            .iter()
+            .map(|w| std::array::from_fn(|k| w[k].as_f64().expect("a wrench component")))
+            .collect();
+        let problem = case["problem"].as_str().expect("problem");
+        let result = std::panic::catch_unwind(|| {
+            solve_warm_and_verify(problem, rel_tol, &wrenches[1..]);
+        });
+        assert!(result.is_ok(), "{name} (rel_tol {rel_tol}) fails");
+    }
 }

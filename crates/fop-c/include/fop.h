@@ -509,9 +509,8 @@ FopCode fop_client_connect(const struct FopClientOptions *options, struct FopCli
 void fop_client_free(struct FopClient *client);
 
 // Registers a grasp (blocking, up to the register timeout): the daemon builds a solver for
-// `problem` with `settings` (NULL = defaults; the wire format carries the tolerances, the
-// step budget, warm start and the targets, not `method` or `warm_start_max_steps`, for which
-// the daemon uses its defaults) and solves it once for the problem's wrench;
+// `problem` with `settings` (NULL = defaults; every field travels, `method` and
+// `warm_start_max_steps` included) and solves it once for the problem's wrench;
 // that answer goes to `out` (if not NULL). `object_size` (NULL or 3 numbers, metres) is the
 // object's box for the daemon's Foxglove scene. Registering again replaces the grasp. This
 // call allocates, and fills the calling thread's block cache for the requests to come (run

@@ -245,9 +245,8 @@ pub unsafe extern "C" fn fop_client_free(client: *mut FopClient) {
 }
 
 /// Registers a grasp (blocking, up to the register timeout): the daemon builds a solver for
-/// `problem` with `settings` (NULL = defaults; the wire format carries the tolerances, the
-/// step budget, warm start and the targets, not `method` or `warm_start_max_steps`, for which
-/// the daemon uses its defaults) and solves it once for the problem's wrench;
+/// `problem` with `settings` (NULL = defaults; every field travels, `method` and
+/// `warm_start_max_steps` included) and solves it once for the problem's wrench;
 /// that answer goes to `out` (if not NULL). `object_size` (NULL or 3 numbers, metres) is the
 /// object's box for the daemon's Foxglove scene. Registering again replaces the grasp. This
 /// call allocates, and fills the calling thread's block cache for the requests to come (run
@@ -302,7 +301,6 @@ pub unsafe extern "C" fn fop_client_register(
             .register_with_object(&p.problem, &settings, size)
             .map(|_| ());
         map(c, r)?;
-        crate::alloc::prime();
         emit(c, out);
         Ok(())
     })

@@ -12,7 +12,7 @@
 //! 2. request flag bits, then the pose if the pose flag is set;
 //! 3. for a register: the contact count against the wire capacity and the daemon's limit
 //!    ([`Code::TooManyContacts`]), the objective code, `warm_start`, the step budget against
-//!    the daemon's cap, the scene's `object_size`, each contact's model and flag bits;
+//!    the daemon's cap, the method code, the warm start's step budget against the same cap, the scene's `object_size`, each contact's model and flag bits;
 //! 4. for a register: the grasp and the effective settings (zeros replaced by the daemon's
 //!    defaults) through `fop::Solver::new`, which runs `fop::Settings::validate` and names the
 //!    contact and field of bad values.
@@ -77,6 +77,15 @@ pub enum Reason {
     Objective(u32),
     /// `warm_start` other than 0 or 1.
     WarmStart(u32),
+    /// An unknown method code.
+    Method(u32),
+    /// A warm start's step budget above the daemon's cap.
+    WarmStepCap {
+        /// Steps asked for.
+        asked: u32,
+        /// The daemon's cap.
+        cap: u32,
+    },
     /// A step budget above the daemon's cap.
     StepCap {
         /// Steps asked for.
@@ -158,6 +167,14 @@ impl fmt::Display for Rejection {
                 "objective: unknown code {code} (0 max_force, 1 sum_force, 2 sum_squares, 3 max_normal)"
             ),
             Reason::WarmStart(v) => write!(f, "warm_start: must be 0 or 1, got {v}"),
+            Reason::Method(code) => write!(
+                f,
+                "method: unknown code {code} (0 auto, 1 primal_dual, 2 barrier)"
+            ),
+            Reason::WarmStepCap { asked, cap } => write!(
+                f,
+                "warm_start_max_steps: {asked} exceeds the daemon's cap {cap}"
+            ),
             Reason::StepCap { asked, cap } => write!(
                 f,
                 "max_newton_steps: {asked} exceeds the daemon's cap {cap}"
@@ -187,8 +204,9 @@ pub enum Accepted {
     Unregister,
 }
 
-/// The solver settings of a register request: its tolerances and step limit, with zeros
-/// replaced by the daemon's defaults (not validated: `Solver::new` does that).
+/// The solver settings of a register request: its tolerances, step limits and method, with
+/// zeros replaced by the daemon's (or, for the warm start's budget, the library's) defaults
+/// (not validated: `Solver::new` does that).
 pub fn effective_settings(req: &RequestFields, limits: &Limits) -> fop::Settings {
     let d = fop::Settings::default();
     fop::Settings {
@@ -208,8 +226,12 @@ pub fn effective_settings(req: &RequestFields, limits: &Limits) -> fop::Settings
             req.max_newton_steps
         },
         warm_start: req.warm_start == 1,
-        warm_start_max_steps: d.warm_start_max_steps,
-        method: d.method,
+        warm_start_max_steps: if req.warm_start_max_steps == 0 {
+            d.warm_start_max_steps
+        } else {
+            req.warm_start_max_steps
+        },
+        method: wire::method_from_code(req.method).unwrap_or(d.method),
         upper_target: (!req.upper_target.is_nan()).then_some(req.upper_target),
         lower_target: (!req.lower_target.is_nan()).then_some(req.lower_target),
     }
@@ -300,6 +322,23 @@ fn check_register(
             None,
             Reason::StepCap {
                 asked: req.max_newton_steps,
+                cap: limits.newton_step_cap,
+            },
+        ));
+    }
+    if wire::method_from_code(req.method).is_none() {
+        return Err(Rejection::invalid(
+            setting,
+            None,
+            Reason::Method(req.method),
+        ));
+    }
+    if req.warm_start_max_steps > limits.newton_step_cap {
+        return Err(Rejection::invalid(
+            setting,
+            None,
+            Reason::WarmStepCap {
+                asked: req.warm_start_max_steps,
                 cap: limits.newton_step_cap,
             },
         ));
@@ -432,6 +471,18 @@ mod tests {
             r.to_string().contains("exceeds the daemon's cap 200"),
             "{r}"
         );
+        let r = bad(&|r, _| r.method = 3);
+        assert_eq!(
+            (r.code, r.reason.clone()),
+            (Code::Invalid, Reason::Method(3))
+        );
+        assert!(r.to_string().starts_with("method: unknown code 3"), "{r}");
+        let r = bad(&|r, _| r.warm_start_max_steps = 201);
+        assert!(
+            r.to_string()
+                .contains("warm_start_max_steps: 201 exceeds the daemon's cap 200"),
+            "{r}"
+        );
         let r = bad(&|r, _| r.object_size = [f64::NAN, 0.0, 0.0]);
         assert_eq!(r.field_name(), Some("object_size"));
         let r = bad(&|_, c| c[2].flags = 8);
@@ -478,6 +529,21 @@ mod tests {
         let s = effective_settings(&req, &limits);
         assert_eq!((s.rel_tol, s.abs_tol, s.max_newton_steps), (1e-6, 1e-8, 50));
         assert!(s.warm_start && s.upper_target.is_none());
+        let d = fop::Settings::default();
+        assert_eq!(
+            (s.method, s.warm_start_max_steps),
+            (d.method, d.warm_start_max_steps)
+        );
+        let sent = RequestFields {
+            method: 2,
+            warm_start_max_steps: 3,
+            ..req
+        };
+        let s = effective_settings(&sent, &limits);
+        assert_eq!(
+            (s.method, s.warm_start_max_steps),
+            (fop::Method::Barrier, 3)
+        );
     }
 
     #[test]

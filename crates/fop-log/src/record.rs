@@ -74,6 +74,13 @@ pub struct LogSettings {
     pub max_newton_steps: u32,
     /// Warm start on.
     pub warm_start: bool,
+    /// Newton steps a warm start may take (absent in logs of daemons before it was sent:
+    /// the library's default).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warm_start_max_steps: Option<u32>,
+    /// The interior-point method's name (`fop::Method::name`; absent in older logs: auto).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub method: Option<String>,
     /// Upper target.
     pub upper_target: Option<Num>,
     /// Lower target.
@@ -93,6 +100,12 @@ pub struct LogRequested {
     pub warm_start: u32,
     /// The objective code sent.
     pub objective: u32,
+    /// `warm_start_max_steps` sent (0 in older logs: the default).
+    #[serde(default)]
+    pub warm_start_max_steps: u32,
+    /// The method code sent (0 in older logs: auto).
+    #[serde(default)]
+    pub method: u32,
 }
 
 /// The daemon limits a register was checked against (see [`Limits`]).
@@ -368,6 +381,8 @@ impl LogRequest {
                     abs_tol: Num(s.abs_tol),
                     max_newton_steps: s.max_newton_steps,
                     warm_start: s.warm_start,
+                    warm_start_max_steps: Some(s.warm_start_max_steps),
+                    method: Some(s.method.name().to_string()),
                     upper_target: s.upper_target.map(Num),
                     lower_target: s.lower_target.map(Num),
                 },
@@ -384,6 +399,8 @@ impl LogRequest {
                     max_newton_steps: req.max_newton_steps,
                     warm_start: req.warm_start,
                     objective: req.objective,
+                    warm_start_max_steps: req.warm_start_max_steps,
+                    method: req.method,
                 }),
                 limits: Some(LogLimits::of(limits)),
             }
@@ -437,12 +454,20 @@ impl LogRequest {
                 f.max_newton_steps = r.max_newton_steps;
                 f.warm_start = r.warm_start;
                 f.objective = r.objective;
+                f.warm_start_max_steps = r.warm_start_max_steps;
+                f.method = r.method;
             }
             None => {
                 f.rel_tol = s.rel_tol.0;
                 f.abs_tol = s.abs_tol.0;
                 f.max_newton_steps = s.max_newton_steps;
                 f.warm_start = u32::from(s.warm_start);
+                f.warm_start_max_steps = s.warm_start_max_steps.unwrap_or(0);
+                f.method = s
+                    .method
+                    .as_deref()
+                    .and_then(fop::Method::from_name)
+                    .map_or(0, wire::method_code);
                 f.objective = fop::Objective::from_name(&g.objective)
                     .map(wire::objective_code)
                     .or_else(|| g.objective.strip_prefix("code:")?.parse().ok())
@@ -490,6 +515,8 @@ mod tests {
             rel_tol: 0.0,
             abs_tol: 1e308,
             warm_start: 12345,
+            warm_start_max_steps: 54321,
+            method: 77,
             pose: [1.0, 2.0, 3.0, 0.0, 0.0, 0.0, 1.0],
             object_size: [0.1, -1.0, 0.0],
             contacts_len: 2,
@@ -507,6 +534,7 @@ mod tests {
         assert_eq!(f.flags, req.flags);
         assert_eq!(f.objective, 9);
         assert_eq!(f.warm_start, 12345);
+        assert_eq!((f.warm_start_max_steps, f.method), (54321, 77));
         assert_eq!(
             (f.rel_tol, f.abs_tol, f.max_newton_steps),
             (0.0, 1e308, 12345)

@@ -13,8 +13,8 @@ pub fn request_schema() -> String {
 "kind":{{"type":"string"}},"seq":{{"type":"integer"}},"session":{{"type":"integer"}},"flags":{{"type":"integer"}},
 "wrench":{{"type":"array","items":{n}}},"pose":{{"type":"array","items":{n}}},"carried_over":{{"type":"boolean"}},
 "grasp":{{"type":"object","properties":{{"objective":{{"type":"string"}},"contacts_len":{{"type":"integer"}},"object_size":{{"type":"array","items":{n}}},
-"settings":{{"type":"object","properties":{{"rel_tol":{n},"abs_tol":{n},"max_newton_steps":{{"type":"integer"}},"warm_start":{{"type":"boolean"}},"upper_target":{n},"lower_target":{n}}}}},
-"requested":{{"type":"object","properties":{{"rel_tol":{n},"abs_tol":{n},"max_newton_steps":{{"type":"integer"}},"warm_start":{{"type":"integer"}},"objective":{{"type":"integer"}}}}}},
+"settings":{{"type":"object","properties":{{"rel_tol":{n},"abs_tol":{n},"max_newton_steps":{{"type":"integer"}},"warm_start":{{"type":"boolean"}},"warm_start_max_steps":{{"type":"integer"}},"method":{{"type":"string"}},"upper_target":{n},"lower_target":{n}}}}},
+"requested":{{"type":"object","properties":{{"rel_tol":{n},"abs_tol":{n},"max_newton_steps":{{"type":"integer"}},"warm_start":{{"type":"integer"}},"objective":{{"type":"integer"}},"warm_start_max_steps":{{"type":"integer"}},"method":{{"type":"integer"}}}}}},
 "limits":{{"type":"object","properties":{{"max_contacts":{{"type":"integer"}},"newton_step_cap":{{"type":"integer"}},"rel_tol":{n},"abs_tol":{n},"max_newton_steps":{{"type":"integer"}}}}}},
 "contacts":{{"type":"array","items":{{"type":"object","properties":{{"position":{{"type":"array","items":{n}}},"normal":{{"type":"array","items":{n}}},"tangent":{{"type":"array","items":{n}}},"mu":{n},"torsion":{n},"max_normal":{n},"min_normal":{n},"model":{{"type":"integer"}},"flags":{{"type":"integer"}}}}}}}}}}}}}}}}"#,
         n = NUM_SCHEMA

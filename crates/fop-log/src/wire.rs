@@ -137,6 +137,25 @@ pub fn objective_from_code(c: u32) -> Option<fop::Objective> {
     fop::Objective::ALL.get(c as usize).copied()
 }
 
+/// Wire code of an interior-point method: 0 auto, 1 primal–dual, 2 barrier.
+pub fn method_code(m: fop::Method) -> u32 {
+    match m {
+        fop::Method::Auto => 0,
+        fop::Method::PrimalDual => 1,
+        fop::Method::Barrier => 2,
+    }
+}
+
+/// Method of a wire code.
+pub fn method_from_code(c: u32) -> Option<fop::Method> {
+    match c {
+        0 => Some(fop::Method::Auto),
+        1 => Some(fop::Method::PrimalDual),
+        2 => Some(fop::Method::Barrier),
+        _ => None,
+    }
+}
+
 /// All `fop::Field` values in wire order (`error_field` = index + 1).
 pub const FIELDS: [fop::Field; 10] = [
     fop::Field::Contacts,
@@ -270,6 +289,11 @@ pub struct RequestFields {
     pub lower_target: f64,
     /// 1 = warm start, 0 = cold (register).
     pub warm_start: u32,
+    /// Newton steps a warm start may take before a cold start, 0 = the library's default
+    /// (register).
+    pub warm_start_max_steps: u32,
+    /// Interior-point method code ([`method_code`]; register).
+    pub method: u32,
     /// Object pose in the world (if `flags & FLAG_POSE`).
     pub pose: [f64; 7],
     /// Object box extents for the scene, zeros = unknown (register).
@@ -293,6 +317,8 @@ impl Default for RequestFields {
             upper_target: f64::NAN,
             lower_target: f64::NAN,
             warm_start: 1,
+            warm_start_max_steps: 0,
+            method: 0,
             pose: IDENTITY_POSE,
             object_size: [0.0; 3],
             contacts_len: 0,

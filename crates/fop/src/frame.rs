@@ -6,7 +6,7 @@
 //! null directions (two-point grasps, collinear contacts) are explicit zero rows. Forces are
 //! divided by a force scale S. None of this changes the problem: v_user = Tᵀ v_internal.
 
-use nalgebra::{Matrix3, Matrix6, SMatrix, SymmetricEigen, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, SMatrix, SVD, SymmetricEigen, Vector3, Vector6};
 
 use crate::problem::{Contact, Field, SetupError};
 
@@ -18,6 +18,26 @@ pub(crate) const RANK_TOL: f64 = 1e-7;
 /// (`Solver::run_mode`). A few times the eigensolver's roundoff (about 1e-16 of the largest
 /// eigenvalue): directions below it are null to working precision.
 pub(crate) const RANK_TOL_STRICT: f64 = 3e-8;
+
+/// The rank tolerance of a frame built from the singular values of the contact matrix itself
+/// ([`Frame::from_triangle`]) rather than the eigenvalues of its Gram matrix, which resolves
+/// singular values down to roundoff of the largest (about 1e-16) instead of its square root:
+/// nearly coincident contacts have directions with singular values of 1e-9 of the largest,
+/// which the Gram matrix cannot tell from null.
+pub(crate) const RANK_TOL_ROUNDOFF: f64 = 1e-14;
+
+/// The rank tolerance to retry with when a null direction's certificate fails at
+/// `rank_tol`: [`RANK_TOL`], then [`RANK_TOL_STRICT`], then [`RANK_TOL_ROUNDOFF`]; after
+/// that, none.
+pub(crate) fn stricter_rank_tol(rank_tol: f64) -> Option<f64> {
+    if rank_tol > RANK_TOL_STRICT {
+        Some(RANK_TOL_STRICT)
+    } else if rank_tol > RANK_TOL_ROUNDOFF {
+        Some(RANK_TOL_ROUNDOFF)
+    } else {
+        None
+    }
+}
 
 /// The contact's rotation R = [x, y = n × x, n] (columns) from normal and optional tangent.
 pub(crate) fn contact_rotation(i: usize, c: &Contact) -> Result<Matrix3<f64>, SetupError> {
@@ -136,6 +156,31 @@ impl Frame {
     /// apart, and the grasp is taken for full rank.)
     /// Directions whose singular value is at most `rank_tol` of the largest are null.
     pub fn new(c: &Vector3<f64>, l: f64, gram: &Matrix6<f64>, rank_tol: f64) -> Self {
+        let gram = (gram + gram.transpose()) * 0.5;
+        let eig = SymmetricEigen::new(gram);
+        Self::from_eigen(c, l, &eig.eigenvalues, &eig.eigenvectors, rank_tol)
+    }
+
+    /// [`Frame::new`] from an upper triangle R with RᵀR = Σ Ã_i Ã_iᵀ
+    /// (Givens rotations of the columns of the centred contact matrices): the eigenvalues are
+    /// the squares of R's singular values, computed without forming the Gram matrix, so that
+    /// singular values down to roundoff of the largest keep their accuracy. The eigenvectors
+    /// are R's right singular vectors.
+    pub fn from_triangle(c: &Vector3<f64>, l: f64, r: &Matrix6<f64>, rank_tol: f64) -> Self {
+        let svd = SVD::new(*r, false, true);
+        let v_t = svd.v_t.unwrap_or_else(Matrix6::identity);
+        let eigenvalues = svd.singular_values.map(|s| s * s);
+        Self::from_eigen(c, l, &eigenvalues, &v_t.transpose(), rank_tol)
+    }
+
+    /// The frame from the Gram matrix's eigenvalues and (column) eigenvectors.
+    fn from_eigen(
+        c: &Vector3<f64>,
+        l: f64,
+        eigenvalues: &Vector6<f64>,
+        eigenvectors: &Matrix6<f64>,
+        rank_tol: f64,
+    ) -> Self {
         // Shift torque origin to c, then divide torque rows by L.
         let mut pre = Matrix6::<f64>::identity();
         let sc = skew(c);
@@ -145,18 +190,16 @@ impl Frame {
             }
             pre[(i + 3, i + 3)] = 1.0 / l;
         }
-        let gram = (gram + gram.transpose()) * 0.5;
-        let eig = SymmetricEigen::new(gram);
         let mut order = [0usize, 1, 2, 3, 4, 5];
-        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
-        let top = eig.eigenvalues[order[0]].max(0.0);
+        order.sort_by(|&a, &b| eigenvalues[b].total_cmp(&eigenvalues[a]));
+        let top = eigenvalues[order[0]].max(0.0);
         let mut u = Matrix6::<f64>::zeros();
         let mut lambda = Vector6::zeros();
         let mut null_mask = Vector6::zeros();
         let mut rank = 0;
         for (k, &o) in order.iter().enumerate() {
-            u.set_column(k, &eig.eigenvectors.column(o));
-            let ev = eig.eigenvalues[o];
+            u.set_column(k, &eigenvectors.column(o));
+            let ev = eigenvalues[o];
             if top > 0.0 && ev > rank_tol * rank_tol * top {
                 lambda[k] = ev;
                 rank += 1;

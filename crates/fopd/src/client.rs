@@ -305,8 +305,10 @@ impl Client {
         &self.node
     }
 
-    /// Registers a grasp (blocking). The daemon builds a solver for it and solves it once for
-    /// `problem.wrench`; the response is returned.
+    /// Registers a grasp (blocking). The daemon builds a solver for it with `settings` (every
+    /// field travels) and solves it once for `problem.wrench`; the response is returned.
+    /// This allocates; with [`crate::alloc::Recycling`] as the global allocator, the solves,
+    /// sends and polls after it allocate nothing that reaches the system allocator.
     pub fn register(
         &mut self,
         problem: &fop::Problem,
@@ -378,6 +380,9 @@ impl Client {
         check(&self.last)?;
         self.session = self.last.session;
         self.server_event_mode = self.last.server_mode == 1;
+        // With `alloc::Recycling` as the global allocator, the requests to come find their
+        // blocks on this thread's lists.
+        crate::alloc::prime();
         Ok(())
     }
 

@@ -9,6 +9,7 @@
 //! service name, and log write failures are reported and counted (see [`server`], [`log`]).
 //!
 //! Modules: [`msg`] (wire types and byte layout), [`config`], [`server`] (the daemon),
+//! [`alloc`] (the recycling allocator that keeps a client's steady state off `malloc`),
 //! [`client`] (the Rust client library), [`access`] (who may use the iceoryx2 directories,
 //! and what a permission error means), [`log`] (the MCAP writer thread), [`live`] (the
 //! log's topics live over the Foxglove WebSocket protocol, fed by the writer thread, safe
@@ -18,6 +19,7 @@
 #![warn(missing_docs)]
 
 pub mod access;
+pub mod alloc;
 pub mod client;
 pub mod config;
 pub mod demo;

@@ -15,7 +15,8 @@
 //! | 4 | u32 | `flags` | bit 0: wake me with an iceoryx2 event on `<service>/client/<client id>`; bit 1: `pose` is set |
 //! | 8 | u64 | `seq` | client sequence number, echoed in the response |
 //! | 16 | u64 | `session` | session handle returned by register (ignored by register) |
-//! | 24 | u64 | `reserved` | 0 |
+//! | 24 | u32 | `warm_start_max_steps` | Newton steps a warm start may take before a cold start; 0 = the library's default (8); at most `newton_step_cap` (register) |
+//! | 28 | u32 | `reserved` | 0 |
 //! | 32 | f64×6 | `wrench` | external wrench (force, torque) to be balanced |
 //! | 80 | u32 | `objective` | 0 max_force, 1 sum_force, 2 sum_squares, 3 max_normal (register) |
 //! | 84 | u32 | `max_newton_steps` | 0 = default; at most the daemon's `newton_step_cap` (register) |
@@ -24,7 +25,7 @@
 //! | 104 | f64 | `upper_target` | early exit once value < target; NaN = none (register) |
 //! | 112 | f64 | `lower_target` | early exit once bound > target; NaN = none (register) |
 //! | 120 | u32 | `warm_start` | 1 = warm-start consecutive solves, 0 = cold (register) |
-//! | 124 | u32 | `reserved2` | 0 |
+//! | 124 | u32 | `method` | 0 auto, 1 primal–dual, 2 barrier (`fop::Method`; register) |
 //! | 128 | f64×7 | `pose` | object pose in the world: position x y z, quaternion x y z w (if `flags` bit 1) |
 //! | 184 | f64×3 | `object_size` | object box extents for the Foxglove scene, 0 = unknown (register) |
 //! | 208 | ContactMsg×32 | `contacts.data` | contacts (register) |
@@ -86,7 +87,8 @@ pub use fop_log::wire::{
     CONTACT_FLAGS, CONTACT_HAS_MAX_NORMAL, CONTACT_HAS_MIN_NORMAL, CONTACT_HAS_TANGENT, Code,
     FIELD_FLAGS, FIELD_MODEL, FIELD_OBJECT_SIZE, FIELD_POSE, FIELDS, FLAG_NOTIFY, FLAG_POSE,
     IDENTITY_POSE, MAX_CONTACTS, MESSAGE_LEN, MODEL_POINT, MODEL_SOFT, REQUEST_FLAGS,
-    RequestFields, WireContact, field_code, field_name, kind, objective_code, objective_from_code,
+    RequestFields, WireContact, field_code, field_name, kind, method_code, objective_code,
+    objective_from_code,
 };
 
 /// Byte offset of the `u64` contact count inside a [`Request`].
@@ -172,8 +174,10 @@ pub struct Request {
     pub seq: u64,
     /// Session handle from register.
     pub session: u64,
+    /// Newton steps a warm start may take, 0 = the library's default (register).
+    pub warm_start_max_steps: u32,
     /// Zero.
-    pub reserved: u64,
+    pub reserved: u32,
     /// External wrench.
     pub wrench: [f64; 6],
     /// Objective code (register).
@@ -190,8 +194,8 @@ pub struct Request {
     pub lower_target: f64,
     /// 1 = warm start (register).
     pub warm_start: u32,
-    /// Zero.
-    pub reserved2: u32,
+    /// Interior-point method code: 0 auto, 1 primal–dual, 2 barrier (register).
+    pub method: u32,
     /// Object pose in the world, `[x, y, z, qx, qy, qz, qw]` (if `flags & FLAG_POSE`).
     pub pose: [f64; 7],
     /// Object box extents for the scene, zeros = unknown (register).
@@ -207,6 +211,7 @@ impl Default for Request {
             flags: 0,
             seq: 0,
             session: 0,
+            warm_start_max_steps: 0,
             reserved: 0,
             wrench: [0.0; 6],
             objective: 0,
@@ -216,7 +221,7 @@ impl Default for Request {
             upper_target: f64::NAN,
             lower_target: f64::NAN,
             warm_start: 1,
-            reserved2: 0,
+            method: 0,
             pose: IDENTITY_POSE,
             object_size: [0.0; 3],
             contacts: StaticVec::new(),
@@ -244,6 +249,7 @@ impl Request {
             flags: self.flags,
             seq: self.seq,
             session: self.session,
+            warm_start_max_steps: self.warm_start_max_steps,
             reserved: self.reserved,
             wrench: self.wrench,
             objective: self.objective,
@@ -253,7 +259,7 @@ impl Request {
             upper_target: self.upper_target,
             lower_target: self.lower_target,
             warm_start: self.warm_start,
-            reserved2: self.reserved2,
+            method: self.method,
             pose: self.pose,
             object_size: self.object_size,
             contacts: StaticVec::new(),
@@ -278,6 +284,8 @@ impl Request {
         r.upper_target = settings.upper_target.unwrap_or(f64::NAN);
         r.lower_target = settings.lower_target.unwrap_or(f64::NAN);
         r.warm_start = u32::from(settings.warm_start);
+        r.warm_start_max_steps = settings.warm_start_max_steps;
+        r.method = method_code(settings.method);
         for c in &problem.contacts {
             // Capacity checked above.
             let _ = r.contacts.push(ContactMsg::from_contact(c));
@@ -305,6 +313,8 @@ impl Request {
             upper_target: self.upper_target,
             lower_target: self.lower_target,
             warm_start: self.warm_start,
+            warm_start_max_steps: self.warm_start_max_steps,
+            method: self.method,
             pose: self.pose,
             object_size: self.object_size,
             contacts_len: self.contacts.len() as u64,
@@ -499,6 +509,7 @@ pub unsafe fn write_small_request(
         addr_of_mut!((*p).flags).write(flags);
         addr_of_mut!((*p).seq).write(seq);
         addr_of_mut!((*p).session).write(session);
+        addr_of_mut!((*p).warm_start_max_steps).write(0);
         addr_of_mut!((*p).reserved).write(0);
         addr_of_mut!((*p).wrench).write(wrench);
         addr_of_mut!((*p).objective).write(0);
@@ -508,7 +519,7 @@ pub unsafe fn write_small_request(
         addr_of_mut!((*p).upper_target).write(f64::NAN);
         addr_of_mut!((*p).lower_target).write(f64::NAN);
         addr_of_mut!((*p).warm_start).write(1);
-        addr_of_mut!((*p).reserved2).write(0);
+        addr_of_mut!((*p).method).write(0);
         addr_of_mut!((*p).pose).write(pose);
         addr_of_mut!((*p).object_size).write([0.0; 3]);
         PlacementDefault::placement_default(addr_of_mut!((*p).contacts));
@@ -568,7 +579,10 @@ mod tests {
         assert_eq!(offset_of!(Request, wrench), 32);
         assert_eq!(offset_of!(Request, objective), 80);
         assert_eq!(offset_of!(Request, rel_tol), 88);
+        assert_eq!(offset_of!(Request, warm_start_max_steps), 24);
+        assert_eq!(offset_of!(Request, reserved), 28);
         assert_eq!(offset_of!(Request, warm_start), 120);
+        assert_eq!(offset_of!(Request, method), 124);
         assert_eq!(offset_of!(Request, pose), 128);
         assert_eq!(offset_of!(Request, object_size), 184);
         assert_eq!(offset_of!(Request, contacts), 208);

@@ -33,12 +33,15 @@ import iceoryx2 as iox2
 
 from . import OBJECTIVES, STATUS_NAMES, Contact
 
-__all__ = ["MAX_CONTACTS", "DaemonResult", "FopdClient", "FopdError"]
+__all__ = ["MAX_CONTACTS", "METHODS", "DaemonResult", "FopdClient", "FopdError"]
 
 MAX_CONTACTS = 32
 MESSAGE_LEN = 92
 
 KIND_REGISTER, KIND_SOLVE, KIND_UNREGISTER = 1, 2, 3
+# The register's `method` names (those of fop.solve) and their wire codes
+# (fop_log::wire::method_code).
+METHODS = {"auto": 0, "primal-dual": 1, "primal_dual": 1, "barrier": 2}
 FLAG_NOTIFY, FLAG_POSE = 1, 2
 CONTACT_HAS_TANGENT, CONTACT_HAS_MAX_NORMAL, CONTACT_HAS_MIN_NORMAL = 1, 2, 4
 CODES = {0: "ok", 1: "invalid", 2: "unknown_session", 3: "too_many_contacts",
@@ -93,7 +96,8 @@ class Request(ctypes.Structure):
         ("flags", ctypes.c_uint32),
         ("seq", ctypes.c_uint64),
         ("session", ctypes.c_uint64),
-        ("reserved", ctypes.c_uint64),
+        ("warm_start_max_steps", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
         ("wrench", Vec6),
         ("objective", ctypes.c_uint32),
         ("max_newton_steps", ctypes.c_uint32),
@@ -102,7 +106,7 @@ class Request(ctypes.Structure):
         ("upper_target", ctypes.c_double),
         ("lower_target", ctypes.c_double),
         ("warm_start", ctypes.c_uint32),
-        ("reserved2", ctypes.c_uint32),
+        ("method", ctypes.c_uint32),
         ("pose", Vec7),
         ("object_size", Vec3),
         ("contacts", ContactVec),
@@ -367,11 +371,14 @@ class FopdClient:
         )
 
     def register(self, contacts, wrench, objective="max_force", rel_tol=0.0, abs_tol=0.0,
-                 max_newton_steps=0, warm_start=True) -> DaemonResult:
+                 max_newton_steps=0, warm_start=True, method="auto",
+                 warm_start_max_steps=0) -> DaemonResult:
         """Registers a grasp (a list of ``fop.Contact`` or dicts with the same keys) and
         returns the first solve. ``rel_tol``/``abs_tol``/``max_newton_steps`` 0 mean the
         daemon's defaults; ``max_newton_steps`` is an integer (at most the daemon's
-        ``newton_step_cap``), ``warm_start`` a bool. Every argument is checked before
+        ``newton_step_cap``), ``warm_start`` a bool, ``method`` a name of ``METHODS`` (as for
+        ``fop.solve``), ``warm_start_max_steps`` an integer (0: the library's default; at
+        most the cap). Every argument is checked before
         anything is sent. Replaces this client's previous session, if any."""
         contacts = list(contacts)
         if not 1 <= len(contacts) <= MAX_CONTACTS:
@@ -379,6 +386,9 @@ class FopdClient:
         if objective not in OBJECTIVES:
             raise ValueError(f"objective: expected one of {', '.join(OBJECTIVES)}, got {objective!r}")
         steps = _count(max_newton_steps, "max_newton_steps", 2**32 - 1)
+        warm_steps = _count(warm_start_max_steps, "warm_start_max_steps", 2**32 - 1)
+        if not isinstance(method, str) or method not in METHODS:
+            raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
         warm = _flag(warm_start, "warm_start")
         rel = _number(rel_tol, "rel_tol")
         abs_ = _number(abs_tol, "abs_tol")
@@ -395,6 +405,8 @@ class FopdClient:
         req.upper_target = math.nan
         req.lower_target = math.nan
         req.warm_start = 1 if warm else 0
+        req.warm_start_max_steps = warm_steps
+        req.method = METHODS[method]
         req.pose[6] = 1.0
         for i, f in enumerate(fields):
             position, normal, tangent, mu, torsion, max_normal, min_normal = f

@@ -9,7 +9,7 @@ use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
 
 use crate::frame::centred_contact_matrix;
 use crate::model::{Bounds, ContactModel, NORMAL};
-use crate::solver::newton::Blocks;
+use crate::solver::newton::{Blocks, RowTriangle};
 
 /// Objective values of the current forces.
 #[derive(Clone, Copy, Debug, Default)]
@@ -154,6 +154,17 @@ impl<C: ContactModel<D>, const D: usize> Group<C, D> {
             g += a * a.transpose();
         }
         g
+    }
+
+    /// Rotates the columns of the contact matrices about `c` (torque rows divided by `l`)
+    /// into `tri`: RᵀR is then [`Group::gram_centred`] without forming it.
+    pub fn add_centred_columns(&self, c: &Vector3<f64>, l: f64, tri: &mut RowTriangle) {
+        for i in 0..self.len() {
+            let a = centred_contact_matrix::<D>(&self.rot[i], &self.pos[i], c, l);
+            for j in 0..D {
+                tri.add(a.column(j).into_owned());
+            }
+        }
     }
 
     /// Recomputes internal contact matrices and bounds for row transform `t`, null rows

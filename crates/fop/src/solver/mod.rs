@@ -37,7 +37,8 @@ pub use dense_kkt::NewtonSystem;
 use nalgebra::{Matrix6, Vector3, Vector6};
 
 use crate::frame::{
-    Frame, RANK_TOL, RANK_TOL_STRICT, contact_matrix, contact_rotation, tangent_seed,
+    Frame, RANK_TOL, RANK_TOL_ROUNDOFF, contact_matrix, contact_rotation, stricter_rank_tol,
+    tangent_seed,
 };
 use crate::lanes::Isa;
 use crate::model::{PointContact, SoftContact};
@@ -48,6 +49,7 @@ use crate::settings::{Method, Settings};
 use crate::solution::{Solution, Status, Steps};
 use barrier::Outcome;
 use group::{Group, Values};
+use newton::RowTriangle;
 use objective::{Mode, with_mode};
 
 /// A null-direction component of the wrench above this (relative) makes it unreachable.
@@ -433,8 +435,15 @@ impl Solver {
             .sum::<f64>()
             / n;
         let l = Frame::length_scale(&c, l2);
-        let gram = self.point.gram_centred(&c, l) + self.soft.gram_centred(&c, l);
-        self.frame = Frame::new(&c, l, &gram, rank_tol);
+        self.frame = if rank_tol <= RANK_TOL_ROUNDOFF {
+            let mut tri = RowTriangle::default();
+            self.point.add_centred_columns(&c, l, &mut tri);
+            self.soft.add_centred_columns(&c, l, &mut tri);
+            Frame::from_triangle(&c, l, &tri.r, rank_tol)
+        } else {
+            let gram = self.point.gram_centred(&c, l) + self.soft.gram_centred(&c, l);
+            Frame::new(&c, l, &gram, rank_tol)
+        };
         self.rescale();
     }
 
@@ -521,13 +530,13 @@ impl Solver {
         let wr = self.w.norm();
         if wn > NULL_TOL * (wn + wr) {
             if !self.null_certificate_holds(&(self.w_null / wn))
-                && self.frame.rank_tol > RANK_TOL_STRICT
+                && let Some(rank_tol) = stricter_rank_tol(self.frame.rank_tol)
             {
                 // The direction is nearly null, not null: the contacts reach it, feebly. The
                 // wrench's component in it proves nothing (fuzz target `solver`: two contacts
                 // 0.1 mm apart with almost the same normal), so the solve keeps the direction
                 // and decides the grasp as it stands.
-                self.build_frame(RANK_TOL_STRICT);
+                self.build_frame(rank_tol);
                 return self.run_mode::<K>(false);
             }
             self.it.nu = self.w_null / wn;

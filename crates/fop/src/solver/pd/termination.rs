@@ -190,7 +190,8 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
         Some(out)
     }
 
-    /// The method cannot continue: the last iterate's primal point if it certifies one, else
+    /// The method cannot continue: the last (or a kept earlier) iterate's primal point decides
+    /// if it certifies one and meets the tolerance with the best bound, else
     /// a stop with a dual bound beyond the practical limit is a decision (near the
     /// feasibility boundary the KKT factors lose the accuracy an exact equilibrium needs
     /// before the embedding's certificate is exact, but the bound is proved either way).
@@ -200,16 +201,21 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
         rules: &Rules,
         status: Status,
     ) -> Outcome {
-        let value = if self.g.tau > 0.0 {
+        let last = if self.g.tau > 0.0 {
             self.primal_point::<K>(pb)
         } else {
             None
         };
-        if value.is_none()
-            && let Some(value) = self.candidate_point::<K>(pb)
-        {
-            // An earlier iterate's forces, corrected, hold the object: an answer if they
-            // meet the tolerance with the best bound, else feasible forces of an undecided one.
+        // The last iterate's forces, or else an earlier iterate's, corrected (fuzz target
+        // `solver`: with the last iterate's forces within 1e-12 of the best bound, the stop
+        // was reported undecided).
+        let value = match last {
+            Some(value) => Some(value),
+            None => self.candidate_point::<K>(pb),
+        };
+        if let Some(value) = value {
+            // Forces that hold the object: an answer if they meet the tolerance with the best
+            // bound, else feasible forces of an undecided one.
             let bound = self.best_bound.min(value);
             let mut out = self.outcome(rules.stop(value, bound).unwrap_or(status));
             out.value = value;
@@ -219,17 +225,12 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
             out.feasible_forces = true;
             return out;
         }
-        if value.is_none() && self.best_bound >= STOPPED_PRACTICAL_LIMIT.powi(K::DEGREE) {
+        if self.best_bound >= STOPPED_PRACTICAL_LIMIT.powi(K::DEGREE) {
             let mut out = self.outcome(Status::PracticallyInfeasible);
             out.bound = self.best_bound;
             return out;
         }
-        let mut out = self.outcome(status);
-        if let Some(value) = value {
-            out.value = value;
-            out.feasible_forces = true;
-        }
-        out
+        self.outcome(status)
     }
 
     /// A primal point from the iterate, in the problem's force buffers: the forces of the
