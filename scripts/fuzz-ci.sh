@@ -32,8 +32,8 @@ WORK="$(mktemp -d "${TMPDIR:-/tmp}/fop-fuzz-ci.XXXXXX")"
 trap 'rm -rf "$WORK"' EXIT
 # Targets in FOP_FUZZ_SKIP (one with an open crash: a known bug, its input an ignored test in
 # tests/fuzz_regressions.rs) are built but not run, so that CI stays green while the bug is
-# being fixed; empty: run them all. Default: solver (no load with a lower force bound,
-# tests/fuzz_regressions.rs).
+# being fixed; empty: run them all. Default: solver (about 1 crash in 180 000 executions
+# on 2026-12-24, nearly coincident contacts with lower force bounds: fuzz/open-crashes/).
 SKIP="${FOP_FUZZ_SKIP-solver}"
 for target in $(cargo "${TC[@]}" fuzz list); do
     if [[ " $SKIP " == *" $target "* ]]; then

@@ -248,6 +248,33 @@ fn a_cold_solve_whose_bound_and_forces_come_from_two_methods_is_decided() {
     ));
 }
 
+/// `solver`: the 24 crashes of a 20-minute run (`-fork=1 -ignore_crashes=1`, 903 556
+/// executions) on commit `586523c` and one of a shorter run before it, less the 5 still
+/// open (below):
+/// - 18 (at `rel_tol` 1e-6) were nearly collinear contacts whose holding forces are 10¹⁷
+///   times the wrench: the primal–dual engine stopped with such forces and a bound of 10¹⁶,
+///   and reported the solve undecided. A stop with a bound beyond the practical limit is now
+///   `PracticallyInfeasible`, as it is for a run that ends normally;
+/// - 2 were warm barrier solves of coincident contacts without tangential force that answered
+///   `Optimal` with a normal force of −3.8e-4 (in the cone's mirror image, where the cone's
+///   quadratic is positive too): the barrier's step now stops at f_z = 0 as well (and an
+///   epigraph's at F = 0).
+#[test]
+fn the_solver_campaign_on_586523c_is_decided_and_certified() {
+    solve_cases(include_str!("data/fuzz/solver-campaign-586523c.jsonl"));
+}
+
+/// `solver`: the 5 inputs of that run still open: nearly coincident contacts, most with lower
+/// normal-force bounds, at `rel_tol` 1e-6 (and one at 1e-3). The primal–dual engine ends in
+/// numerical trouble and the barrier solve after it runs out of steps or fails too.
+#[test]
+#[ignore = "open (issue 26): coincident contacts with lower bounds left undecided"]
+fn coincident_contacts_with_lower_bounds_are_decided() {
+    solve_cases(include_str!(
+        "data/fuzz/solver-open-coincident-lower-bounds.jsonl"
+    ));
+}
+
 /// Each line of `cases` (input name, `rel_tol`, wrenches solved in turn, problem) solved and
 /// checked as the fuzz target `solver` does.
 fn solve_cases(cases: &str) {

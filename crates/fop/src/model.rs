@@ -7,7 +7,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::dense::{first_root, log_change};
+use crate::dense::{first_root, linear_root, log_change};
 
 /// Index of the normal component f_z in every local force vector.
 pub const NORMAL: usize = 2;
@@ -99,12 +99,17 @@ pub trait ContactModel<const D: usize>: Copy + Send + Sync + 'static {
     }
 
     /// Longest γ with f + γ·df strictly inside the cone, for f inside (+∞ if unbounded): the
-    /// first root of the quadratic fᵀPf along the step.
+    /// first root of the quadratic fᵀPf along the step, and no further than f_z = 0. (fᵀPf
+    /// is also positive in the cone's mirror image f_z < 0; a step through the apex itself,
+    /// where the quadratic has a double root that roundoff may turn into none, would
+    /// otherwise land there: fuzz target `solver`, a warm barrier solve of contacts with no
+    /// tangential force that answered with a normal force of −3.8e-4.)
     #[inline(always)]
     fn max_step(&self, f: &SVector<f64, D>, df: &SVector<f64, D>) -> f64 {
         let p = self.quad();
         let pf = p.component_mul(f);
-        first_root(pf.dot(f), pf.dot(df), p.component_mul(df).dot(df))
+        let g = first_root(pf.dot(f), pf.dot(df), p.component_mul(df).dot(df));
+        g.min(linear_root(f[NORMAL], df[NORMAL]))
     }
 
     /// Change of the cone barrier −log(fᵀPf) from f to f + γ·df, without cancellation.

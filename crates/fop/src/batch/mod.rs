@@ -8,7 +8,9 @@
 //! Problems of the same shape (M, contact model, objective) share an engine; mixed input is
 //! grouped, and answers come back in input order. Problems the lanes do not take (mixed point
 //! and soft contacts, rank-deficient geometry, a zero wrench, force bounds, `Method::Barrier`) go through a
-//! reused [`Solver`], as does everything with [`BatchSolver::lanes`] off. After each worker
+//! reused [`Solver`], as does everything with [`BatchSolver::lanes`] off, and a problem whose
+//! lane ends in numerical trouble is solved again by it (its `Auto` method then falls back to
+//! the barrier method, as it does for a problem outside the lanes). After each worker
 //! has seen the largest problem of each shape nothing is allocated beyond what the caller
 //! keeps of each answer.
 //!
@@ -202,6 +204,19 @@ pub struct BatchWorker {
     problem: Problem,
     /// One engine per shape seen.
     engines: Vec<(Shape, Lanes)>,
+    /// The problems of the current batch whose lanes ended in numerical trouble, solved
+    /// again by `solver` (whose `Auto` method then falls back to the barrier method; the
+    /// lanes do not).
+    retry: Vec<usize>,
+}
+
+/// Lanes in numerical trouble kept without allocating in one batch (more grow the list).
+const RETRY_CAPACITY: usize = 64;
+
+/// A lane answer the one-problem path tries again: numerical trouble, not a step budget
+/// spent (the one-problem path would spend the same budget again).
+fn undecided(sol: &Solution) -> bool {
+    sol.status == crate::solution::Status::NumericalTrouble
 }
 
 impl BatchWorker {
@@ -222,6 +237,7 @@ impl BatchWorker {
             solver: Solver::with_settings(settings).expect("settings were validated"),
             problem: Problem::default(),
             engines: Vec::new(),
+            retry: Vec::with_capacity(RETRY_CAPACITY),
         }
     }
 
@@ -240,11 +256,19 @@ impl BatchWorker {
         F: FnMut(usize, &mut Problem),
         W: FnMut(usize, Result<&Solution, &SetupError>, &mut O),
     {
+        let mut retry = std::mem::take(&mut self.retry);
+        retry.clear();
         for i in 0..out.len() {
             fill(i, &mut self.problem);
             let taken = if self.lanes {
                 let settings = self.settings;
-                self.lanes_take(i, &settings, &mut |j, sol| write(j, Ok(sol), &mut out[j]))
+                self.lanes_take(i, &settings, &mut |j, sol| {
+                    if undecided(sol) {
+                        retry.push(j);
+                    } else {
+                        write(j, Ok(sol), &mut out[j]);
+                    }
+                })
             } else {
                 Ok(false)
             };
@@ -258,8 +282,24 @@ impl BatchWorker {
             }
         }
         for (_, engine) in self.engines.iter_mut() {
-            engine.drain(&mut |j, sol| write(j, Ok(sol), &mut out[j]));
+            engine.drain(&mut |j, sol| {
+                if undecided(sol) {
+                    retry.push(j);
+                } else {
+                    write(j, Ok(sol), &mut out[j]);
+                }
+            });
         }
+        // A lane in numerical trouble gets the one-problem path's answer, which is what a
+        // problem outside the lanes gets.
+        for &j in &retry {
+            fill(j, &mut self.problem);
+            match self.solver.load(&self.problem) {
+                Ok(()) => write(j, Ok(self.solver.solve_cold()), &mut out[j]),
+                Err(e) => write(j, Err(&e), &mut out[j]),
+            }
+        }
+        self.retry = retry;
     }
 
     /// Puts the problem in the buffer, the caller's problem `index`, into a lane of its

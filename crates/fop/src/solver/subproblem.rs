@@ -222,7 +222,8 @@ fn base_max_step<C: ContactModel<D>, const D: usize>(
     g
 }
 
-/// Longest step keeping F² − ‖f‖² > 0 (the Lorentz cone of the epigraph).
+/// Longest step keeping F² − ‖f‖² > 0 (the Lorentz cone of the epigraph) with F > 0 (the
+/// quadratic is positive in the mirror cone too; see `ContactModel::max_step`).
 #[inline(always)]
 fn epigraph_max_step<const D: usize>(
     f: &SVector<f64, D>,
@@ -235,6 +236,7 @@ fn epigraph_max_step<const D: usize>(
         big_f * dbig_f - f.dot(df),
         dbig_f * dbig_f - df.norm_squared(),
     )
+    .min(linear_root(big_f, dbig_f))
 }
 
 /// Change of the (shifted) cone and bound barriers along a step.

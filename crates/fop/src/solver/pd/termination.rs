@@ -214,6 +214,14 @@ impl<const NP: usize, const NS: usize> Engine<NP, NS> {
             None => self.candidate_point::<K>(pb),
         };
         if let Some(value) = value {
+            if self.best_bound >= PRACTICAL_LIMIT.powi(K::DEGREE) {
+                // As in `check`: every holding force is astronomically large (fuzz target
+                // `solver`: nearly collinear contacts, forces of 1e17 times the wrench found
+                // and 1e16 proved, reported undecided).
+                let mut out = self.outcome(Status::PracticallyInfeasible);
+                out.bound = self.best_bound;
+                return out;
+            }
             // Forces that hold the object: an answer if they meet the tolerance with the best
             // bound, else feasible forces of an undecided one.
             let bound = self.best_bound.min(value);
